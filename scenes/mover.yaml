@@ -1,0 +1,9 @@
+name: mover
+description: One controlled air particle crosses the still air; snow near it is pushed and its wake stirs the air (seed 3.2.5)
+seed: 5
+time:   {dt: 0.041667, substeps: 1, integrator: paper}
+domain: {cells: [13, 8, 13], spacing: 4.0, sides: periodic, fixed_layers: [bottom, top]}
+air:    {model: particles, reach: 2.0, repulsion: 2.0}
+snow:   {count: 1000, reach: 1.0, fall_speed: 1.0, reaction: 0.05, collision_distance: 2.0}
+movers:
+  - {path: [[0, 12, 26], [52, 12, 26]], speed: 8.0, loop: true, radius: 0.0}

@@ -1,0 +1,78 @@
+"""The air: free particles kept roughly incompressible by pairwise repulsion (MODEL.md 2.6-2.10).
+
+Fixed particles (layers, walls, buildings) and movers sit in the same arrays after the free
+ones, so they take part as neighbours; only the free prefix is integrated.
+"""
+import numpy as np
+import taichi as ti
+
+from .binning import Grid
+from .runtime import fill
+from .weights import w1
+
+
+@ti.data_oriented
+class Air:
+    def __init__(self, scene, layout, wind, cell_min: float, periodic):
+        self.count = len(layout.air_pos)
+        self.n_free = layout.n_free
+        self.size = tuple(float(s) for s in scene.domain.size)
+        self.periodic = tuple(periodic)
+        self.re = float(scene.air.reach * scene.domain.spacing)
+        self.wind = wind
+        self.has_wind = wind.n > 0
+        n = max(1, self.count)
+        self.pos = ti.Vector.field(3, float, n)
+        self.vel = ti.Vector.field(3, float, n)
+        self.force = ti.Vector.field(3, float, n)   # the reaction from the snow, carried over (2.13)
+        self.du = ti.Vector.field(3, float, n)      # the repulsion correction u-hat (2.8)
+        self.kind = ti.field(ti.i32, n)
+        self.mask = ti.field(ti.u32, n)
+        self.alpha = ti.field(float, ())
+        self.alpha[None] = scene.air.repulsion
+        if self.count:
+            fill(self.pos, layout.air_pos)
+            fill(self.kind, layout.air_kind)
+            fill(self.mask, layout.wind_mask)
+        self.grid = Grid(self.pos, self.count, self.size, max(self.re, cell_min), periodic)
+
+    @ti.func
+    def confine(self, i, p):
+        """Wrap periodic axes; on a closed face clamp, and zero the normal velocity with it."""
+        for a in ti.static(range(3)):
+            if ti.static(self.periodic[a]):
+                p[a] -= self.size[a] * ti.floor(p[a] / self.size[a])
+            elif p[a] < 0.0 or p[a] > self.size[a]:
+                p[a] = ti.min(ti.max(p[a], 0.0), self.size[a])
+                self.vel[i][a] = 0.0
+        return p
+
+    @ti.kernel
+    def forcing(self, t: float, dt: float):
+        """(2.6) u* = u + f dt and (2.7) r* = r + u* dt, f = wind + the carried reaction."""
+        for i in range(self.n_free):
+            f = self.force[i]
+            if ti.static(self.has_wind):
+                f += self.wind.accel(self.mask[i], self.pos[i], self.vel[i], t)
+            self.vel[i] += f * dt
+            self.pos[i] = self.confine(i, self.pos[i] + self.vel[i] * dt)
+
+    @ti.func
+    def repulsion_pair(self, i, j, d, r, acc: ti.template()):
+        if j != i:
+            acc += -self.alpha[None] * d * w1(r, self.re)   # the sum in (2.8)
+
+    @ti.kernel
+    def repulsion(self, dt: float):
+        """(2.8) u-hat_i = dt * sum_j -alpha (r*_j - r*_i) w1(|r*_j - r*_i|)."""
+        for i in range(self.n_free):
+            acc = ti.Vector([0.0, 0.0, 0.0])
+            self.grid.for_each_neighbor(i, self.pos[i], self.re, self.repulsion_pair, acc)
+            self.du[i] = dt * acc
+
+    @ti.kernel
+    def correct(self, dt: float):
+        """(2.9) u = u* + u-hat and (2.10) r = r* + u-hat dt."""
+        for i in range(self.n_free):
+            self.vel[i] += self.du[i]
+            self.pos[i] = self.confine(i, self.pos[i] + self.du[i] * dt)

@@ -1,0 +1,199 @@
+"""The initial layout of every particle, built with NumPy from a Scene (no Taichi needed).
+
+Air particles sit on the seed's lattice at (i + 1/2) * spacing, so a periodic axis holds
+`cells` evenly spaced particles. They are ordered by kind: free air first, then the fixed
+layers and walls, then buildings, then movers, so that kernels can loop over a prefix.
+"""
+from dataclasses import dataclass
+
+import numpy as np
+
+FREE, LAYER, BUILDING, MOVER, WALL = 0, 1, 2, 3, 4
+PUBLIC_KIND = np.array([0, 1, 2, 3, 1], dtype=np.int32)  # walls are reported as fixed (1)
+
+
+@dataclass
+class Layout:
+    air_pos: np.ndarray      # (N, 3) float64
+    air_kind: np.ndarray     # (N,) int32, internal kinds above
+    mover_id: np.ndarray     # (N,) int32, -1 except for mover particles
+    mover_offset: np.ndarray  # (N, 3) offset of a mover particle from its path point
+    wind_mask: np.ndarray    # (N,) uint32, bit w set if global wind source w drives particle
+    snow_pos: np.ndarray     # (M, 3)
+
+    @property
+    def n_free(self) -> int:
+        return int(np.count_nonzero(self.air_kind == FREE))
+
+    def counts(self) -> dict:
+        k = PUBLIC_KIND[self.air_kind] if len(self.air_kind) else self.air_kind
+        return {"free": int(np.sum(k == 0)), "fixed": int(np.sum(k == 1)),
+                "building": int(np.sum(k == 2)), "mover": int(np.sum(k == 3))}
+
+
+def _inside(points, lo, hi, pad=0.0):
+    return np.all((points >= lo - pad) & (points <= hi + pad), axis=1)
+
+
+def box_particles(lo, hi, spacing):
+    """Fill a box with particles at (about) the lattice spacing, centred in each slab."""
+    axes = []
+    for a in range(3):
+        ext = hi[a] - lo[a]
+        n = max(1, int(round(ext / spacing)))
+        axes.append(lo[a] + (np.arange(n) + 0.5) * ext / n)
+    g = np.meshgrid(*axes, indexing="ij")
+    return np.stack([x.ravel() for x in g], axis=1)
+
+
+def sphere_offsets(radius, spacing):
+    """Lattice offsets (spacing apart) within `radius` of the centre; the centre always."""
+    n = int(np.floor(radius / spacing + 1e-9))
+    r = np.arange(-n, n + 1) * spacing
+    g = np.stack([x.ravel() for x in np.meshgrid(r, r, r, indexing="ij")], axis=1)
+    return g[np.einsum("ij,ij->i", g, g) <= radius * radius + 1e-9]
+
+
+def path_point(points, speed, loop, t):
+    """Position and velocity along a polyline at time t (NumPy twin of the movers kernel)."""
+    seg = np.diff(points, axis=0)
+    seg_len = np.linalg.norm(seg, axis=1)
+    total = seg_len.sum()
+    s = speed * t
+    moving = True
+    if loop:
+        s = s % total if total > 0 else 0.0
+    elif s >= total:
+        s, moving = total, False
+    acc = 0.0
+    for k in range(len(seg)):
+        if s <= acc + seg_len[k] or k == len(seg) - 1:
+            u = 0.0 if seg_len[k] == 0 else min(max((s - acc) / seg_len[k], 0.0), 1.0)
+            vel = seg[k] / seg_len[k] * speed if (moving and seg_len[k] > 0) else np.zeros(3)
+            return points[k] + u * seg[k], vel
+        acc += seg_len[k]
+    return points[-1].copy(), np.zeros(3)
+
+
+def wrap(pos, size, periodic):
+    pos = pos.copy()
+    for a in range(3):
+        if periodic[a]:
+            pos[:, a] %= size[a]
+    return pos
+
+
+def periodic_axes(scene):
+    p = scene.domain.sides == "periodic"
+    return (p, False, p)
+
+
+def build(scene) -> Layout:
+    d = scene.domain
+    size, s = d.size.astype(np.float64), float(d.spacing)
+    per = periodic_axes(scene)
+    rng = np.random.default_rng(scene.seed)
+
+    pos = np.zeros((0, 3))
+    kind = np.zeros(0, np.int32)
+    if scene.air.model == "particles":
+        idx = np.stack(np.meshgrid(*[np.arange(c) for c in d.cells], indexing="ij"), -1).reshape(-1, 3)
+        pos = (idx + 0.5) * s
+        kind = np.full(len(pos), FREE, np.int32)
+        if d.sides == "walls":
+            side = (idx[:, 0] == 0) | (idx[:, 0] == d.cells[0] - 1) | (idx[:, 2] == 0) | (idx[:, 2] == d.cells[2] - 1)
+            kind[side] = WALL
+        if "bottom" in d.fixed_layers:
+            kind[idx[:, 1] == 0] = LAYER
+        if "top" in d.fixed_layers:
+            kind[idx[:, 1] == d.cells[1] - 1] = LAYER
+        # Buildings replace the lattice particles inside (and just around) their boxes.
+        blocks = []
+        for b in scene.buildings:
+            keep = ~_inside(pos, b.box.min, b.box.max, pad=0.25 * s)
+            pos, kind = pos[keep], kind[keep]
+            blocks.append(box_particles(b.box.min, b.box.max, s))
+        if blocks:
+            bp = np.unique(np.round(np.concatenate(blocks), 9), axis=0)
+            pos = np.concatenate([pos, bp])
+            kind = np.concatenate([kind, np.full(len(bp), BUILDING, np.int32)])
+
+    mover_id = np.full(len(pos), -1, np.int32)
+    mover_off = np.zeros((len(pos), 3))
+    if scene.air.model == "particles" and scene.movers:
+        mp, mo, mi = [], [], []
+        for m_index, m in enumerate(scene.movers):
+            off = sphere_offsets(m.radius, s)
+            p0, _ = path_point(np.asarray(m.path, float), m.speed, m.loop, 0.0)
+            mp.append(p0 + off)
+            mo.append(off)
+            mi.append(np.full(len(off), m_index, np.int32))
+        mp = wrap(np.concatenate(mp), size, per)
+        # Free air exactly on top of a mover particle would make w1 singular: drop it.
+        close = np.zeros(len(pos), bool)
+        for q in mp:
+            dd = pos - q
+            for a in range(3):
+                if per[a]:
+                    dd[:, a] -= size[a] * np.round(dd[:, a] / size[a])
+            close |= (np.einsum("ij,ij->i", dd, dd) < (0.25 * s) ** 2) & (kind == FREE)
+        pos, kind, mover_id, mover_off = pos[~close], kind[~close], mover_id[~close], mover_off[~close]
+        pos = np.concatenate([pos, mp])
+        kind = np.concatenate([kind, np.full(len(mp), MOVER, np.int32)])
+        mover_id = np.concatenate([mover_id, np.concatenate(mi)])
+        mover_off = np.concatenate([mover_off, np.concatenate(mo)])
+
+    order = np.argsort(np.where(kind == WALL, LAYER, kind), kind="stable")
+    pos, kind, mover_id, mover_off = pos[order], kind[order], mover_id[order], mover_off[order]
+
+    mask = np.zeros(len(pos), np.uint32)
+    free = np.flatnonzero(kind == FREE)
+    for w_index, w in enumerate(scene.wind):
+        if w.type == "global":
+            chosen = rng.permutation(free)[: int(round(w.fraction * len(free)))]
+            mask[chosen] |= np.uint32(1 << w_index)
+
+    return Layout(pos, kind, mover_id, mover_off, mask, initial_snow(scene, rng))
+
+
+def initial_snow(scene, rng) -> np.ndarray:
+    sp = scene.snow.spawn
+    lo, hi = sp.min.astype(float).copy(), sp.max.astype(float).copy()
+    if scene.snow.initial == "column":
+        lo[1] = 0.0
+    n = scene.snow.count
+    pts = lo + rng.random((n, 3)) * (hi - lo)
+    for _ in range(20):  # resample flakes that would start inside a building
+        bad = np.zeros(n, bool)
+        for b in scene.buildings:
+            bad |= _inside(pts, b.box.min, b.box.max)
+        if not bad.any():
+            break
+        pts[bad] = lo + rng.random((int(bad.sum()), 3)) * (hi - lo)
+    return pts
+
+
+def features(scene, layout) -> list:
+    """What a scene uses; everything else is compiled out and not allocated."""
+    if scene.air.model == "none" or len(layout.air_pos) == 0:
+        return ["conventional_jitter"]
+    f = ["air"]
+    if any(w.type == "global" for w in scene.wind):
+        f.append("global_wind")
+    if any(w.type == "local" for w in scene.wind):
+        f.append("local_wind")
+    if any(w.gust is not None for w in scene.wind):
+        f.append("gusts")
+    if any(w.velocity is not None for w in scene.wind):
+        f.append("wind_velocity")
+    if scene.snow.reaction > 0 and scene.snow.count > 0 and layout.n_free > 0:
+        f.append("reaction")
+    if scene.buildings:
+        f.append("buildings")
+    if scene.movers:
+        f.append("movers")
+    if scene.domain.sides == "walls":
+        f.append("walls")
+    if np.any(np.isin(layout.air_kind, (BUILDING, MOVER, WALL))):
+        f.append("collision")
+    return f

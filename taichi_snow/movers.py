@@ -1,0 +1,78 @@
+"""Movers: air particles under outside control, following polylines at a set speed.
+
+They feel no repulsion (seed 3.2.5) but push the free air and collide with snow.
+"""
+import numpy as np
+import taichi as ti
+
+from .runtime import fill
+
+
+@ti.data_oriented
+class Movers:
+    def __init__(self, movers, layout, first: int, size, periodic):
+        self.first = first                      # index of the first mover particle in the air arrays
+        self.count = len(layout.air_pos) - first
+        self.size, self.periodic = tuple(size), tuple(periodic)
+        pts = [np.asarray(m.path, float) for m in movers]
+        starts = np.cumsum([0] + [len(p) for p in pts])
+        self.n_movers = len(movers)
+        self.points = ti.Vector.field(3, float, int(starts[-1]))
+        self.start = ti.field(ti.i32, self.n_movers + 1)
+        self.speed = ti.field(float, self.n_movers)
+        self.loop = ti.field(ti.i32, self.n_movers)
+        self.total = ti.field(float, self.n_movers)
+        self.who = ti.field(ti.i32, self.count)
+        self.offset = ti.Vector.field(3, float, self.count)
+        fill(self.points, np.concatenate(pts))
+        fill(self.start, starts.astype(np.int32))
+        fill(self.speed, np.array([m.speed for m in movers], float))
+        fill(self.loop, np.array([int(m.loop) for m in movers], np.int32))
+        fill(self.total, np.array([np.linalg.norm(np.diff(p, axis=0), axis=1).sum() for p in pts]))
+        fill(self.who, layout.mover_id[first:])
+        fill(self.offset, layout.mover_offset[first:])
+
+    @ti.func
+    def path_at(self, m, t):
+        """Point and velocity of mover m at time t; it loops or stops at the end."""
+        s = self.speed[m] * t
+        total = self.total[m]
+        moving = True
+        if self.loop[m] != 0:
+            if total > 0:
+                s = s - total * ti.floor(s / total)
+            else:
+                s = 0.0
+        elif s >= total:
+            s = total
+            moving = False
+        a, b = self.start[m], self.start[m + 1]
+        p = self.points[b - 1]
+        v = ti.Vector([0.0, 0.0, 0.0])
+        acc = 0.0
+        found = False
+        for k in range(a, b - 1):
+            if not found:
+                seg = self.points[k + 1] - self.points[k]
+                L = seg.norm()
+                if s <= acc + L or k == b - 2:
+                    u = 0.0
+                    if L > 0:
+                        u = ti.min(ti.max((s - acc) / L, 0.0), 1.0)
+                        if moving:
+                            v = seg / L * self.speed[m]
+                    p = self.points[k] + u * seg
+                    found = True
+                acc += L
+        return p, v
+
+    @ti.kernel
+    def place(self, pos: ti.template(), vel: ti.template(), t: float):
+        for q in range(self.count):
+            p, v = self.path_at(self.who[q], t)
+            p += self.offset[q]
+            for a in ti.static(range(3)):
+                if ti.static(self.periodic[a]):
+                    p[a] -= self.size[a] * ti.floor(p[a] / self.size[a])
+            pos[self.first + q] = p
+            vel[self.first + q] = v

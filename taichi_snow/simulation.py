@@ -1,0 +1,138 @@
+"""One simulation: builds the particles of a Scene and runs the seed's time step (MODEL.md 2.5).
+
+Python only orchestrates here; every equation is computed in the kernels of air.py,
+snow.py, wind.py and movers.py.
+"""
+import time
+
+import numpy as np
+import taichi as ti
+
+from . import lattice, runtime
+from .air import Air
+from .lattice import PUBLIC_KIND
+from .runtime import fill
+from .movers import Movers
+from .snow import GRAVITY, Snow, drag_coefficient
+from .wind import Wind
+
+
+class Simulation:
+    def __init__(self, scene, arch: str = "cpu", precision: str = "f32", seed=None):
+        if seed is not None:
+            scene = scene.replace(seed=int(seed))
+        self.scene = scene
+        self.arch_requested = arch
+        runtime.ensure(arch, precision)
+        self.arch = runtime.current_arch_name()
+        self.precision = precision
+        self.layout = lattice.build(scene)
+        self.periodic = lattice.periodic_axes(scene)
+        self.dt = float(scene.time.dt)
+        self.substeps = int(scene.time.substeps)
+        size = scene.domain.size
+        self.features = lattice.features(scene, self.layout)
+        has_air = scene.air.model == "particles" and len(self.layout.air_pos) > 0
+        self.wind = Wind(scene.wind) if has_air else None
+        snow_query = max(scene.snow.reach * scene.domain.spacing, scene.snow.collision_distance)
+        self.air = Air(scene, self.layout, self.wind, snow_query, self.periodic) if has_air else None
+        first_mover = int(np.searchsorted(self.layout.air_kind, lattice.MOVER)) if has_air else 0
+        self.movers = (Movers(scene.movers, self.layout, first_mover, size, self.periodic)
+                       if has_air and scene.movers else None)
+        self.snow = Snow(scene, self.layout, self.air, self.periodic, self.features)
+        self.steps_done = 0
+        self.t = 0.0
+        self._wall = []       # seconds per step() call, with the step count
+
+    # -- the time step ------------------------------------------------------------------------
+    def _substep(self, dt):
+        air, snow = self.air, self.snow
+        if air is not None:
+            air.forcing(self.t, dt)                     # 1. (2.6), (2.7)
+            if self.movers is not None:
+                self.movers.place(air.pos, air.vel, self.t + dt)
+            air.grid.build()                             # 2. (2.8)-(2.10) on r*
+            air.repulsion(dt)
+            air.correct(dt)
+            air.grid.build()                             # bins of r^{n+1} for the snow
+            if snow.reacts:
+                snow.grid.build()                        # 4. (2.13) from u^n, r^n of the snow
+                snow.reaction()
+        if snow.count:
+            vy0 = float(snow.respawn_velocity()[1])
+            snow.advance(self.steps_done * self.substeps + self._sub, dt, vy0)   # 3. (2.11), (2.12)
+        self.t += dt
+
+    def step(self, n: int = 1):
+        """Advance n steps of dt, each split into `substeps` equal substeps."""
+        t0 = time.perf_counter()
+        h = self.dt / self.substeps
+        for _ in range(int(n)):
+            for self._sub in range(self.substeps):
+                self._substep(h)
+            self.steps_done += 1
+        ti.sync()
+        self._wall.append((time.perf_counter() - t0, int(n)))
+        return self
+
+    # -- reading the state --------------------------------------------------------------------
+    def snapshot(self) -> dict:
+        """NumPy copies of the state, in metres and m/s; air_kind: 0 free, 1 fixed, 2 building, 3 mover."""
+        out = {}
+        na = len(self.layout.air_pos) if self.air is not None else 0
+        if self.air is not None:
+            out["air_pos"] = self.air.pos.to_numpy()[:na].astype(np.float64)
+            out["air_vel"] = self.air.vel.to_numpy()[:na].astype(np.float64)
+        else:
+            out["air_pos"] = np.zeros((0, 3))
+            out["air_vel"] = np.zeros((0, 3))
+        out["air_kind"] = PUBLIC_KIND[self.layout.air_kind[:na]].astype(np.int32)
+        ns = self.snow.count
+        out["snow_pos"] = self.snow.pos.to_numpy()[:ns].astype(np.float64)
+        out["snow_vel"] = self.snow.vel.to_numpy()[:ns].astype(np.float64)
+        return out
+
+    def restore(self, snap: dict):
+        """Set positions and velocities from a snapshot (same scene, same particle order)."""
+        if self.air is not None:
+            n = len(self.layout.air_pos)
+            for name, field in (("air_pos", self.air.pos), ("air_vel", self.air.vel)):
+                a = field.to_numpy()
+                a[:n] = snap[name]
+                fill(field, a)
+        if self.snow.count:
+            fill(self.snow.pos, np.asarray(snap["snow_pos"]))
+            fill(self.snow.vel, np.asarray(snap["snow_vel"]))
+        return self
+
+    def wall_ms_per_step(self) -> float:
+        """Mean wall time per step, leaving out the first call (it includes compilation)."""
+        calls = self._wall[1:] if len(self._wall) > 1 else self._wall
+        steps = sum(n for _, n in calls)
+        return 1000.0 * sum(s for s, _ in calls) / steps if steps else 0.0
+
+    def stats(self) -> dict:
+        snap = self.snapshot()
+        finite = all(bool(np.all(np.isfinite(v))) for v in snap.values())
+        free = snap["air_kind"] == 0
+        speeds = np.linalg.norm(snap["air_vel"][free], axis=1) if free.any() else np.zeros(1)
+        ground, collision = (int(x) for x in self.snow.respawned.to_numpy())
+        mean_v = snap["snow_vel"].mean(axis=0) if self.snow.count else np.zeros(3)
+        return {
+            "scene": self.scene.name,
+            "steps": self.steps_done,
+            "sim_time_s": self.steps_done * self.dt,
+            "dt": self.dt,
+            "substeps": self.substeps,
+            "arch": self.arch,
+            "air_particles": self.layout.counts(),
+            "snow_particles": int(self.snow.count),
+            "snow_mean_velocity": [float(x) for x in mean_v],
+            "snow_respawned_ground": ground,
+            "snow_respawned_collision": collision,
+            "air_max_speed": float(np.max(speeds)),
+            "drag_b": float(drag_coefficient(self.scene)),
+            "features": list(self.features),
+            "finite": finite,
+            "wall_ms_per_step": self.wall_ms_per_step(),
+        }

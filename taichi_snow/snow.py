@@ -1,0 +1,142 @@
+"""The snow: gravity plus drag toward nearby air (MODEL.md 2.11-2.12), collision and respawn,
+and the snow's reaction on the air (2.13), gathered per air particle over a snow grid.
+"""
+import math
+
+import numpy as np
+import taichi as ti
+
+from .binning import Grid
+from .lattice import BUILDING, MOVER, WALL
+from .rng import uniform3
+from .runtime import fill
+from .weights import w2
+
+GRAVITY = 9.81
+
+
+def still_air_sigma(scene) -> float:
+    """Mean of sum w2 around a random point of the lattice: n pi re^3 / 3 (MODEL.md, Scale)."""
+    s = scene.domain.spacing
+    re = scene.snow.reach * s
+    return math.pi * re ** 3 / (3.0 * s ** 3)
+
+
+def drag_coefficient(scene) -> float:
+    """b from `drag`, or from `fall_speed` = g / (b * n pi re^3 / 3)."""
+    if scene.snow.drag is not None:
+        return float(scene.snow.drag)
+    return GRAVITY / (scene.snow.fall_speed * still_air_sigma(scene))
+
+
+@ti.data_oriented
+class Snow:
+    def __init__(self, scene, layout, air, periodic, features):
+        self.count = scene.snow.count
+        self.air = air                                  # None for the conventional foil
+        self.has_air = air is not None
+        self.size = tuple(float(s) for s in scene.domain.size)
+        self.periodic = tuple(periodic)
+        self.seed = int(scene.seed)
+        self.re = float(scene.snow.reach * scene.domain.spacing)
+        self.cd = float(scene.snow.collision_distance)
+        self.query = max(self.re, self.cd)
+        self.sigma = still_air_sigma(scene)
+        self.jitter = float(scene.air.jitter)
+        self.boxes = [(b.box.min, b.box.max) for b in scene.buildings]
+        self.collides = "collision" in features
+        self.reacts = "reaction" in features
+        n = max(1, self.count)
+        self.pos = ti.Vector.field(3, float, n)
+        self.vel = ti.Vector.field(3, float, n)
+        self.b = ti.field(float, ())
+        self.alpha_b = ti.field(float, ())
+        self.respawned = ti.field(ti.i32, 2)           # [ground, collision]
+        self.spawn_lo = ti.Vector.field(3, float, ())
+        self.spawn_hi = ti.Vector.field(3, float, ())
+        self.b[None] = drag_coefficient(scene)
+        self.alpha_b[None] = scene.snow.reaction
+        self.spawn_lo[None] = scene.snow.spawn.min
+        self.spawn_hi[None] = scene.snow.spawn.max
+        if self.count:
+            fill(self.pos, layout.snow_pos)
+            fill(self.vel, np.tile(self.respawn_velocity(), (self.count, 1)))
+        self.grid = Grid(self.pos, self.count, self.size, self.re, periodic) if self.reacts else None
+
+    def respawn_velocity(self):
+        """A new flake starts at its still-air fall speed, g / (b sigma)."""
+        b = self.b[None]
+        return np.array([0.0, -GRAVITY / (b * self.sigma) if b > 0 else 0.0, 0.0])
+
+    # -- snow-air drag and collision: the per-pair work of the neighbour loop ----------------
+    @ti.func
+    def drag_pair(self, i, j, d, r, acc: ti.template()):
+        w = w2(r, self.re)
+        u = self.air.vel[j]
+        acc[0] += w * u[0]
+        acc[1] += w * u[1]
+        acc[2] += w * u[2]
+        acc[3] += w
+        if ti.static(self.collides):
+            k = self.air.kind[j]
+            if (k == BUILDING or k == MOVER or k == WALL) and r < self.cd:
+                acc[4] = 1.0
+
+    @ti.func
+    def in_building(self, p):
+        hit = False
+        for k in ti.static(range(len(self.boxes))):
+            lo, hi = ti.static(self.boxes[k])
+            if lo[0] <= p[0] <= hi[0] and lo[1] <= p[1] <= hi[1] and lo[2] <= p[2] <= hi[2]:
+                hit = True
+        return hit
+
+    @ti.kernel
+    def advance(self, step: int, dt: float, vy0: float):
+        """(2.11) u += dt (sum_j -b (u - u_j) w2 + g), (2.12) r += u dt; then collide/respawn."""
+        g = ti.Vector([0.0, -GRAVITY, 0.0])
+        for i in range(self.count):
+            p, u = self.pos[i], self.vel[i]
+            acc = ti.Vector([0.0, 0.0, 0.0, 0.0, 0.0])
+            if ti.static(self.has_air):
+                self.air.grid.for_each_neighbor(i, p, self.query, self.drag_pair, acc)
+            else:  # the conventional foil: drag against seeded random jitter, mean density
+                jit = (uniform3(i, step, 0, self.seed) * 2.0 - 1.0) * self.jitter
+                acc = ti.Vector([jit[0] * self.sigma, jit[1] * self.sigma, jit[2] * self.sigma, self.sigma, 0.0])
+            su = ti.Vector([acc[0], acc[1], acc[2]])
+            u = u + dt * (-self.b[None] * (u * acc[3] - su) + g)
+            p = p + u * dt
+            hit = acc[4] > 0.0
+            if ti.static(len(self.boxes) > 0):
+                hit = hit or self.in_building(p)
+            for a in ti.static(range(3)):
+                if ti.static(self.periodic[a]):
+                    p[a] -= self.size[a] * ti.floor(p[a] / self.size[a])
+                elif ti.static(a != 1):
+                    if p[a] < 0.0 or p[a] > self.size[a]:
+                        p[a] = ti.min(ti.max(p[a], 0.0), self.size[a])
+                        u[a] = 0.0
+            if p[1] > self.size[1]:
+                p[1] = self.size[1]
+                u[1] = ti.min(u[1], 0.0)
+            ground = p[1] < 0.0
+            if ground or hit:
+                ti.atomic_add(self.respawned[1 - ti.cast(ground, ti.i32)], 1)
+                lo, hi = self.spawn_lo[None], self.spawn_hi[None]
+                p = lo + uniform3(i, step, 1, self.seed) * (hi - lo)
+                u = ti.Vector([0.0, vy0, 0.0])
+            self.pos[i] = p
+            self.vel[i] = u
+
+    # -- the reaction (2.13), gathered by each free air particle over the snow grid ----------
+    @ti.func
+    def reaction_pair(self, j, i, d, r, acc: ti.template()):
+        acc += -self.alpha_b[None] * self.b[None] * (self.air.vel[j] - self.vel[i]) * w2(r, self.re)
+
+    @ti.kernel
+    def reaction(self):
+        """f_j = sum_i -alpha_b b (u_j^{n+1} - u_i^n) w2(|r_i^n - r_j^{n+1}|), for the next step."""
+        for j in range(self.air.n_free):
+            acc = ti.Vector([0.0, 0.0, 0.0])
+            self.grid.for_each_neighbor(j, self.air.pos[j], self.re, self.reaction_pair, acc)
+            self.air.force[j] = acc

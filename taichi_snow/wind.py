@@ -1,0 +1,71 @@
+"""Wind forcing: global sources on a seeded fraction of the free air, local sources on a box
+or sphere, each a constant `force` or a `velocity` target with `relax`, optionally gusting.
+
+The structure of the sources (how many, which type, which mode, gusts or not) is compiled
+in with ti.static; a scene with no wind compiles to nothing. Their vectors live in a field,
+scaled by `strength`, so a UI can change them without a recompile.
+"""
+import math
+
+import numpy as np
+import taichi as ti
+
+from .runtime import fill
+
+
+@ti.func
+def inside_box(p, lo, hi):
+    return lo[0] <= p[0] <= hi[0] and lo[1] <= p[1] <= hi[1] and lo[2] <= p[2] <= hi[2]
+
+
+@ti.data_oriented
+class Wind:
+    def __init__(self, sources):
+        self.n = len(sources)
+        if self.n > 32:
+            raise ValueError("at most 32 wind sources are supported")
+        self.type = tuple(s.type for s in sources)
+        self.shape = tuple("box" if s.type == "local" and hasattr(s.region, "max") else
+                           "sphere" if s.type == "local" else "" for s in sources)
+        self.target = tuple(s.velocity is not None for s in sources)
+        self.relax = tuple(float(s.relax) for s in sources)
+        self.has_gust = tuple(s.gust is not None for s in sources)
+        self.gust = tuple((float(s.gust.period), float(s.gust.amplitude)) if s.gust else (1.0, 0.0) for s in sources)
+        m = max(1, self.n)
+        self.vec = ti.Vector.field(3, float, m)
+        self.lo = ti.Vector.field(3, float, m)   # box min, or sphere centre
+        self.hi = ti.Vector.field(3, float, m)   # box max, or (radius, 0, 0)
+        self.strength = ti.field(float, ())
+        self.strength[None] = 1.0
+        vec, lo, hi = np.zeros((m, 3)), np.zeros((m, 3)), np.zeros((m, 3))
+        for w, s in enumerate(sources):
+            vec[w] = s.velocity if s.velocity is not None else s.force
+            if self.shape[w] == "box":
+                lo[w], hi[w] = s.region.min, s.region.max
+            elif self.shape[w] == "sphere":
+                lo[w], hi[w] = s.region.center, (s.region.radius, 0.0, 0.0)
+        fill(self.vec, vec)
+        fill(self.lo, lo)
+        fill(self.hi, hi)
+
+    @ti.func
+    def accel(self, mask, p, u, t):
+        """External acceleration on one free air particle at p with velocity u, time t."""
+        f = ti.Vector([0.0, 0.0, 0.0])
+        for w in ti.static(range(self.n)):
+            on = False
+            if ti.static(self.type[w] == "global"):
+                on = (mask >> ti.u32(w)) & ti.u32(1) != ti.u32(0)
+            elif ti.static(self.shape[w] == "box"):
+                on = inside_box(p, self.lo[w], self.hi[w])
+            else:
+                on = (p - self.lo[w]).norm_sqr() <= self.hi[w][0] ** 2
+            if on:
+                g = self.vec[w] * self.strength[None]
+                if ti.static(self.has_gust[w]):
+                    period, amp = ti.static(self.gust[w])
+                    g *= 1.0 + amp * ti.sin(2.0 * math.pi * t / period)
+                if ti.static(self.target[w]):
+                    g = (g - u) / ti.static(self.relax[w])
+                f += g
+        return f

@@ -1,0 +1,137 @@
+"""The grid's neighbour sets equal brute force, in every awkward case."""
+import os
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+import taichi as ti
+
+from taichi_snow.binning import Grid
+from taichi_snow.runtime import fill
+
+MAXN = 256
+
+
+@ti.data_oriented
+class Probe:
+    """Collects, for each query point, the ids the grid reports within `radius`."""
+
+    def __init__(self, points, queries, size, radius, periodic):
+        self.pos = ti.Vector.field(3, float, max(1, len(points)))
+        self.q = ti.Vector.field(3, float, len(queries))
+        self.found = ti.field(ti.i32, (len(queries), MAXN))
+        self.n = ti.field(ti.i32, len(queries))
+        if len(points):
+            fill(self.pos, points)
+        fill(self.q, queries)
+        self.radius = radius
+        self.grid = Grid(self.pos, len(points), size, radius, periodic)
+
+    @ti.func
+    def record(self, i, j, d, r, acc: ti.template()):
+        k = ti.atomic_add(self.n[i], 1)
+        if k < MAXN:
+            self.found[i, k] = j
+
+    @ti.kernel
+    def query(self):
+        for i in self.q:
+            dummy = 0
+            self.grid.for_each_neighbor(i, self.q[i], self.radius, self.record, dummy)
+
+    def run(self):
+        self.grid.build()
+        self.n.fill(0)
+        self.query()
+        n, f = self.n.to_numpy(), self.found.to_numpy()
+        assert n.max(initial=0) <= MAXN
+        return [sorted(f[i, : n[i]].tolist()) for i in range(len(n))]
+
+
+def brute(points, queries, size, radius, periodic):
+    out = []
+    for q in queries:
+        d = points - q
+        for a in range(3):
+            if periodic[a]:
+                d[:, a] -= size[a] * np.round(d[:, a] / size[a])
+        r = np.sqrt((d * d).sum(1))
+        out.append(sorted(np.flatnonzero(r <= radius).tolist()))
+    return out
+
+
+def check(points, queries, size, radius, periodic):
+    points = np.asarray(points, np.float32).astype(np.float64).reshape(-1, 3)
+    queries = np.asarray(queries, np.float32).astype(np.float64).reshape(-1, 3)
+    got = Probe(points, queries, size, radius, periodic).run()
+    want = brute(points, queries, size, radius, periodic)
+    # A pair exactly at the radius may round either way in f32; allow only those.
+    for g, w, q in zip(got, want, queries):
+        if g != w:
+            diff = set(g) ^ set(w)
+            d = points[list(diff)] - q
+            for a in range(3):
+                if periodic[a]:
+                    d[:, a] -= size[a] * np.round(d[:, a] / size[a])
+            assert np.allclose(np.sqrt((d * d).sum(1)), radius, rtol=1e-5), (g, w)
+    return got
+
+
+def test_random_points_periodic():
+    rng = np.random.default_rng(0)
+    size = (20.0, 12.0, 16.0)
+    pts = rng.random((600, 3)) * size
+    q = rng.random((200, 3)) * size
+    got = check(pts, q, size, 3.0, (True, False, True))
+    assert sum(len(g) for g in got) > 200  # the test would be empty otherwise
+
+
+def test_all_points_in_one_cell():
+    rng = np.random.default_rng(1)
+    pts = 5.0 + rng.random((200, 3)) * 0.5
+    got = check(pts, pts[:20], (20.0, 20.0, 20.0), 2.0, (True, False, True))
+    assert all(len(g) == 200 for g in got)
+
+
+def test_across_periodic_faces():
+    size = (12.0, 12.0, 12.0)
+    pts = [[0.1, 6, 0.1], [11.9, 6, 11.9], [6, 6, 11.95], [11.99, 0.2, 6]]
+    q = [[0.0, 6, 0.0], [11.95, 6, 0.05], [6, 6, 0.0], [0.01, 0.2, 6]]
+    got = check(pts, q, size, 1.0, (True, False, True))
+    assert got[0] == [0, 1] and got[3] == [3]
+
+
+def test_no_wrap_across_closed_axis():
+    size = (12.0, 12.0, 12.0)
+    got = check([[6, 0.1, 6]], [[6, 11.9, 6]], size, 1.0, (True, False, True))
+    assert got == [[]]
+
+
+def test_points_exactly_on_cell_faces():
+    size = (16.0, 16.0, 16.0)
+    g = np.arange(0, 16, 2.0)  # cell size 2 with radius 2: every point on a face
+    pts = np.stack(np.meshgrid(g, g, g, indexing="ij"), -1).reshape(-1, 3)
+    got = check(pts, pts[::7], size, 2.0, (True, True, True))
+    assert all(len(x) >= 7 for x in got)
+
+
+def test_empty_set():
+    got = check(np.zeros((0, 3)), [[1, 1, 1], [3, 3, 3]], (8.0, 8.0, 8.0), 2.0, (True, False, True))
+    assert got == [[], []]
+
+
+def test_thin_periodic_axis_uses_minimum_image():
+    size = (12.0, 12.0, 3.0)  # thinner than twice the radius: one cell, nearest image only
+    rng = np.random.default_rng(2)
+    pts = rng.random((100, 3)) * size
+    check(pts, pts[:30], size, 2.0, (True, False, True))
+
+
+@pytest.mark.skipif(os.environ.get("TAICHI_SNOW_DEBUG") == "1", reason="already in debug mode")
+def test_binning_again_in_debug_mode():
+    """Release mode corrupts memory silently on an out-of-bounds write; debug mode checks."""
+    env = dict(os.environ, TAICHI_SNOW_DEBUG="1")
+    r = subprocess.run([sys.executable, "-m", "pytest", "-q", "-x", "-p", "no:cacheprovider", __file__],
+                       env=env, capture_output=True, text=True, timeout=900)
+    assert r.returncode == 0, r.stdout[-3000:] + r.stderr[-3000:]

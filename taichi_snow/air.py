@@ -8,7 +8,7 @@ import taichi as ti
 
 from .binning import Grid
 from .runtime import fill
-from .weights import w1
+from .weights import w1, w2
 
 
 @ti.data_oriented
@@ -30,6 +30,10 @@ class Air:
         self.mask = ti.field(ti.u32, n)
         self.alpha = ti.field(float, ())
         self.alpha[None] = scene.air.repulsion
+        # Optional viscosity (not in the seed): pairwise, so it conserves momentum exactly.
+        self.viscous = scene.air.viscosity > 0
+        self.nu = float(scene.air.viscosity)
+        self.sigma = np.pi * self.re ** 3 / (3.0 * float(scene.domain.spacing) ** 3)  # mean sum w2
         if self.count:
             fill(self.pos, layout.air_pos)
             fill(self.kind, layout.air_kind)
@@ -61,6 +65,8 @@ class Air:
     def repulsion_pair(self, i, j, d, r, acc: ti.template()):
         if j != i:
             acc += -self.alpha[None] * d * w1(r, self.re)   # the sum in (2.8)
+            if ti.static(self.viscous):
+                acc += self.nu / self.sigma * (self.vel[j] - self.vel[i]) * w2(r, self.re)
 
     @ti.kernel
     def repulsion(self, dt: float):

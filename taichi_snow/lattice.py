@@ -178,6 +178,8 @@ def features(scene, layout) -> list:
     if scene.air.model == "none" or len(layout.air_pos) == 0:
         return ["conventional_jitter"]
     f = ["air"]
+    if scene.air.viscosity > 0:
+        f.append("viscosity")
     if any(w.type == "global" for w in scene.wind):
         f.append("global_wind")
     if any(w.type == "local" for w in scene.wind):

@@ -130,6 +130,7 @@ class AirCfg(_Cfg):
     model: str = "particles"
     reach: float = 2.0
     repulsion: float = 2.0
+    viscosity: float = 0.0
     jitter: float = 0.3
 
 
@@ -583,9 +584,10 @@ def _build(data, ctx) -> Scene:
     domain = DomainCfg(cells=d.get("cells", _cells, (13, 8, 13)), spacing=d.get("spacing", _number, 4.0, gt=0),
                        sides=d.get("sides", _choice, "periodic", options=SIDES),
                        fixed_layers=d.get("fixed_layers", _layers, LAYERS))
-    a = section("air", ("model", "reach", "repulsion", "jitter"))
+    a = section("air", ("model", "reach", "repulsion", "viscosity", "jitter"))
     air = AirCfg(model=a.get("model", _choice, "particles", options=AIR_MODELS),
                  reach=a.get("reach", _number, 2.0, gt=0), repulsion=a.get("repulsion", _number, 2.0, ge=0),
+                 viscosity=a.get("viscosity", _number, 0.0, ge=0),
                  jitter=a.get("jitter", _number, 0.3, ge=0))
     camera = None
     if top.has("camera"):

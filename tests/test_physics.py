@@ -1,0 +1,196 @@
+"""The seed's model asserted: analytic fall speed, drift, conservation, the six scenarios."""
+import numpy as np
+import pytest
+
+from taichi_snow import Scene, Simulation, metrics
+from taichi_snow.lattice import path_point
+from taichi_snow.snow import GRAVITY, drag_coefficient, still_air_sigma
+
+
+def run_snapshots(sim, warm, n, every):
+    sim.step(warm)
+    out = []
+    for _ in range(n):
+        sim.step(every)
+        out.append(sim.snapshot())
+    return out
+
+
+def test_calm_fall_speed_matches_analytic(scene_path):
+    scene = Scene.load(scene_path("calm"))
+    b, sigma = drag_coefficient(scene), still_air_sigma(scene)
+    assert GRAVITY / (b * sigma) == pytest.approx(scene.snow.fall_speed)   # b is set from it
+    snaps = run_snapshots(Simulation(scene), 240, 20, 12)
+    v = np.mean([metrics.fall_speed(s, 8.0, 24.0) for s in snaps])
+    assert v == pytest.approx(scene.snow.fall_speed, rel=0.10)
+    horiz = np.mean([s["snow_vel"][:, [0, 2]].mean(axis=0) for s in snaps], axis=0)
+    assert np.all(np.abs(horiz) < 0.05 * scene.snow.fall_speed)
+
+
+def test_uniform_wind_air_reaches_target_and_snow_follows():
+    target = np.array([3.0, 0.0, 0.0])
+    scene = Scene.from_dict({"name": "uniform", "seed": 4, "air": {"viscosity": 2.0},
+                             "snow": {"reaction": 0.0},
+                             "wind": [{"type": "global", "velocity": target.tolist(), "relax": 0.5, "fraction": 1.0}]})
+    snaps = run_snapshots(Simulation(scene), 240, 20, 12)
+    air_vx = np.mean([s["air_vel"][s["air_kind"] == 0, 0].mean() for s in snaps])
+    snow_vx = []
+    for s in snaps:
+        mid = (s["snow_pos"][:, 1] > 8) & (s["snow_pos"][:, 1] < 24)
+        snow_vx.append(s["snow_vel"][mid, 0].mean())
+    assert air_vx == pytest.approx(target[0], rel=0.10)
+    assert np.mean(snow_vx) == pytest.approx(air_vx, rel=0.10)
+
+
+def test_counts_fixed_particles_and_mover_path_over_1000_steps():
+    scene = Scene.from_dict({
+        "name": "everything", "seed": 3,
+        "wind": [{"type": "global", "velocity": [-3, 0, 0], "relax": 1.0, "fraction": 0.2},
+                 {"type": "local", "sphere": {"center": [26, 14, 26], "radius": 8}, "force": [0, 0, 1.0],
+                  "gust": {"period": 4.0, "amplitude": 0.5}}],
+        "buildings": [{"box": {"min": [24, 0, 16], "max": [28, 20, 36]}}],
+        "movers": [{"path": [[2, 10, 6], [50, 14, 6], [50, 14, 46]], "speed": 6.0, "loop": True, "radius": 4.0},
+                   {"path": [[6, 18, 44], [30, 18, 44]], "speed": 3.0, "loop": False}]})
+    sim = Simulation(scene)
+    before = sim.snapshot()
+    fixed = before["air_kind"] != 0
+    fixed &= before["air_kind"] != 3
+    sim.step(1000)
+    after = sim.snapshot()
+    assert after["air_pos"].shape == before["air_pos"].shape
+    assert after["snow_pos"].shape == (scene.snow.count, 3)
+    assert np.array_equal(after["air_kind"], before["air_kind"])
+    assert np.array_equal(after["air_pos"][fixed], before["air_pos"][fixed])      # exact
+    assert np.all(after["air_vel"][fixed] == 0.0)
+    size = scene.domain.size
+    for p in (after["air_pos"], after["snow_pos"]):
+        assert np.all(np.isfinite(p)) and np.all(p >= 0) and np.all(p <= size)
+    # every mover particle sits at its path point plus its offset (NumPy twin of the kernel)
+    movers = np.flatnonzero(after["air_kind"] == 3)
+    lay = sim.layout
+    for q in movers:
+        m = scene.movers[lay.mover_id[q]]
+        want, _ = path_point(np.asarray(m.path, float), m.speed, m.loop, sim.t)
+        d = after["air_pos"][q] - (want + lay.mover_offset[q])
+        d[[0, 2]] -= size[[0, 2]] * np.round(d[[0, 2]] / size[[0, 2]])
+        assert np.linalg.norm(d) < 1e-4
+    stats = sim.stats()
+    assert stats["finite"] and stats["snow_respawned_ground"] > 0
+
+
+def test_repulsion_conserves_momentum_in_a_periodic_box():
+    scene = Scene.from_dict({"name": "box", "seed": 9, "domain": {"cells": [10, 10, 10], "fixed_layers": []},
+                             "snow": {"count": 0}})
+    sim = Simulation(scene)
+    snap = sim.snapshot()
+    rng = np.random.default_rng(0)
+    snap["air_vel"] = rng.normal(0.0, 0.3, snap["air_vel"].shape) + [0.2, 0.0, -0.1]
+    snap["air_pos"] = snap["air_pos"] + rng.normal(0.0, 0.2, snap["air_pos"].shape)
+    snap["air_pos"][:, 1] = 10.0 + 0.5 * snap["air_pos"][:, 1]   # squeezed: strong forces, away from y faces
+    sim.restore(snap)
+    p0 = sim.snapshot()["air_vel"].sum(axis=0)
+    scale = np.abs(sim.snapshot()["air_vel"]).sum()
+    for _ in range(3):
+        sim.step(3)
+        s = sim.snapshot()
+        assert np.all(s["air_pos"][:, 1] > 0) and np.all(s["air_pos"][:, 1] < scene.domain.size[1])  # no clamp
+        assert np.abs(s["air_vel"].sum(axis=0) - p0).max() / scale < 1e-5
+    assert np.abs(s["air_vel"] - snap["air_vel"]).max() > 1e-2   # the particles did interact
+
+
+def test_building_stops_snow_and_shelters_its_lee(scene_path):
+    scene = Scene.load(scene_path("building"))
+    box = scene.buildings[0].box
+    sim = Simulation(scene)
+    sim.step(240)
+    snaps = []
+    for k in range(720):
+        sim.step(1)
+        s = sim.snapshot()
+        assert not metrics.in_box(s["snow_pos"], box.min, box.max).any()
+        if k % 6 == 0:
+            snaps.append(s)
+    assert sim.stats()["snow_respawned_collision"] > 0
+    assert metrics.lee_ratio(snaps, box, "snow") < 0.95
+    assert metrics.lee_ratio(snaps, box, "air") < 0.95
+
+
+def test_sealed_snow_fans_out_like_a_skirt(scene_path):
+    """Seed 3.2.6: the falling column drags the air down; it spreads along the ground.
+
+    The column first narrows (the air converges into the downdraft), then fans out near the
+    ground, wider than where it was spawned. Without the reaction all slabs are alike.
+    """
+    scene = Scene.load(scene_path("sealed"))
+    centre = (scene.snow.spawn.min[[0, 2]] + scene.snow.spawn.max[[0, 2]]) / 2
+    snaps = run_snapshots(Simulation(scene), 240, 60, 12)
+    spread = {slab: np.nanmean([metrics.radial_spread(s, centre, *slab) for s in snaps])
+              for slab in ((0.0, 4.0), (8.0, 24.0), (24.0, 32.0))}
+    ground, column, top = spread[(0.0, 4.0)], spread[(8.0, 24.0)], spread[(24.0, 32.0)]
+    assert ground > top
+    assert ground > 1.5 * column
+
+
+def test_mover_stirs_the_air_along_its_path(scene_path):
+    scene = Scene.load(scene_path("mover"))
+    snaps = run_snapshots(Simulation(scene), 480, 60, 6)
+    near, far = [], []
+    for s in snaps:
+        free = s["air_kind"] == 0
+        p, v = s["air_pos"][free], np.linalg.norm(s["air_vel"][free], axis=1)
+        near.append(v[(np.abs(p[:, 2] - 26) < 6) & (np.abs(p[:, 1] - 12) < 6)].mean())
+        far.append(v[np.abs(p[:, 2] - 26) > 14].mean())
+    assert np.mean(near) > 2.0 * np.mean(far)
+
+
+def test_global_wind_moves_all_the_air_its_way(scene_path):
+    scene = Scene.load(scene_path("global_wind"))
+    sim = Simulation(scene)
+    sim.step(480)
+    s = sim.snapshot()
+    free = s["air_kind"] == 0
+    driven = sim.layout.wind_mask[free] != 0
+    vx = s["air_vel"][free, 0]
+    assert driven.mean() == pytest.approx(0.2, abs=0.01)
+    assert vx[~driven].mean() < -0.5 * 4.0     # the undriven 80 % follow the wind
+    assert s["snow_vel"][:, 0].mean() < -1.0
+
+
+def test_local_wind_grows_over_time(scene_path):
+    scene = Scene.load(scene_path("local_wind"))
+    sim = Simulation(scene)
+    vz = []
+    for _ in range(4):
+        sim.step(48)
+        s = sim.snapshot()
+        vz.append(s["air_vel"][s["air_kind"] == 0, 2].mean())
+    assert vz[0] > 0 and vz[-1] > vz[0] * 1.3
+
+
+def test_conventional_foil_falls_at_fall_speed_with_jitter():
+    scene = Scene.from_dict({"name": "foil", "air": {"model": "none", "jitter": 0.5}, "snow": {"fall_speed": 1.5}})
+    sim = Simulation(scene)
+    assert sim.features == ["conventional_jitter"]
+    snaps = run_snapshots(sim, 48, 10, 12)
+    assert np.mean([metrics.fall_speed(s, 2, 30) for s in snaps]) == pytest.approx(1.5, rel=0.05)
+    h = np.concatenate([s["snow_vel"][:, [0, 2]] for s in snaps])
+    assert 0.02 < h.std() and abs(h.mean()) < 0.02
+
+
+def test_features_are_only_what_the_scene_uses(scene_path):
+    calm = Simulation(Scene.load(scene_path("calm")))
+    for f in ("reaction", "buildings", "movers", "local_wind", "gusts", "walls"):
+        assert f not in calm.features
+    assert calm.movers is None and calm.snow.grid is None   # not allocated
+    building = Simulation(Scene.load(scene_path("building")))
+    assert {"buildings", "collision", "reaction", "global_wind"} <= set(building.features)
+    assert building.movers is None
+
+
+@pytest.mark.parametrize("name", ["calm", "global_wind", "local_wind", "building", "mover", "sealed"])
+def test_each_scene_runs_500_steps_finite(scene_path, name):
+    sim = Simulation(Scene.load(scene_path(name)))
+    sim.step(500)
+    st = sim.stats()
+    assert st["finite"] and st["steps"] == 500
+    assert st["snow_respawned_ground"] > 0

@@ -28,6 +28,7 @@ LAYERS = ("bottom", "top")
 AIR_MODELS = ("particles", "none")
 INITIAL = ("column", "spawn")
 WIND_TYPES = ("global", "local")
+MAX_WIND_SOURCES = 32   # each global source owns one bit of a per-particle mask
 _MAP, _SEQ = "tag:yaml.org,2002:map", "tag:yaml.org,2002:seq"
 _COMPARE = {">": operator.gt, ">=": operator.ge, "<": operator.lt, "<=": operator.le}
 
@@ -572,6 +573,8 @@ def _build(data, ctx) -> Scene:
 
     def items(name, parse, *args):
         pairs = _list(ctx, name, data[name]) if top.has(name) else []
+        if name == "wind" and len(pairs) > MAX_WIND_SOURCES:
+            ctx.fail(name, f"at most {MAX_WIND_SOURCES} wind sources, got {len(pairs)}")
         for k, v in pairs:
             if v is None:
                 ctx.fail(k, "expected a mapping, got null")

@@ -1,0 +1,65 @@
+"""The command line as a user meets it: summaries, JSON, and one-line errors with exit code 2."""
+import json
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+
+from conftest import ROOT
+
+KEYS = {"steps", "sim_time_s", "air_particles", "snow_particles", "snow_mean_velocity", "snow_respawned_ground",
+        "snow_respawned_collision", "air_max_speed", "finite", "wall_ms_per_step"}
+
+
+def cli(*args, timeout=600):
+    return subprocess.run([sys.executable, "-m", "taichi_snow", *map(str, args)], cwd=ROOT,
+                          capture_output=True, text=True, timeout=timeout)
+
+
+@pytest.mark.parametrize("name", ["calm", "global_wind", "local_wind", "building", "mover", "sealed"])
+def test_check_every_scene(name):
+    r = cli("check", f"scenes/{name}.yaml")
+    assert r.returncode == 0, r.stderr
+    assert "air particles:" in r.stdout and "snow particles: 1000" in r.stdout and "52 x 32 x 52 m" in r.stdout
+
+
+def test_check_summary_counts_building():
+    r = cli("check", "scenes/building.yaml")
+    assert "building 25" in r.stdout and "buildings" in r.stdout
+
+
+def test_simulate_json_is_one_object_with_the_contract_keys(tmp_path):
+    out = tmp_path / "state.npz"
+    r = cli("simulate", "scenes/building.yaml", "--steps", 30, "--json", "--out", out)
+    assert r.returncode == 0, r.stderr
+    stats = json.loads(r.stdout)          # exactly one JSON object, nothing else on stdout
+    assert KEYS <= set(stats)
+    assert stats["steps"] == 30 and stats["finite"] is True
+    assert stats["air_particles"] == {"free": 994, "fixed": 333, "building": 25, "mover": 0}
+    state = np.load(out)
+    assert state["snow_pos"].shape == (1000, 3) and np.isfinite(state["air_vel"]).all()
+
+
+BAD = {
+    "unknown.yaml": ("name: x\nsnow:\n  fal_speed: 1\n", 3, "snow.fal_speed"),
+    "notyaml.yaml": ("name: x\nsnow: {count: [1, 2\n", None, "<file>"),
+    "dt.yaml": ("name: x\ntime:\n  dt: -1\n", 3, "time.dt"),
+    "winds.yaml": ("name: x\nwind:\n" + "".join("  - {type: global, force: [1, 0, 0]}\n" for _ in range(33)), 2, "wind"),
+}
+
+
+@pytest.mark.parametrize("command", ["check", "simulate"])
+@pytest.mark.parametrize("fname", sorted(BAD))
+def test_bad_scene_exits_2_with_one_line(tmp_path, command, fname):
+    text, line, key = BAD[fname]
+    path = tmp_path / fname
+    path.write_text(text)
+    r = cli(command, path)
+    assert r.returncode == 2
+    err = r.stderr.strip()
+    assert "\n" not in err and "Traceback" not in err
+    assert err.startswith(f"{path}:") and f": {key}: " in err
+    if line is not None:
+        assert err.startswith(f"{path}:{line}: ")
+    assert r.stdout == ""

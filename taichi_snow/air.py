@@ -82,3 +82,11 @@ class Air:
         for i in range(self.n_free):
             self.vel[i] += self.du[i]
             self.pos[i] = self.confine(i, self.pos[i] + self.du[i] * dt)
+
+    @ti.kernel
+    def push(self, centre: ti.math.vec3, dv: ti.math.vec3, radius: float):
+        """A gust by hand: add dv, tapering to 0 at `radius`, to the free air near `centre`."""
+        for i in range(self.n_free):
+            r = (self.grid.min_image(self.pos[i] - centre)).norm()
+            if r < radius:
+                self.vel[i] += dv * (1.0 - r / radius)

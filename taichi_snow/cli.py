@@ -1,10 +1,11 @@
-"""The `taichi-snow` command line: check, simulate.
+"""The `taichi-snow` command line: run, render, screenshots, check, simulate.
 
 Scene errors print one line, PATH:LINE: key: reason, and exit with code 2.
 """
 import argparse
 import json
 import sys
+from pathlib import Path
 
 import numpy as np
 
@@ -43,7 +44,14 @@ def cmd_simulate(args) -> int:
     scene = Scene.load(args.scene)
     from .simulation import Simulation
     sim = Simulation(scene, arch=args.arch, seed=args.seed)
-    if args.steps > 1:
+    if args.export:
+        from .export import write_frame
+        write_frame(sim.snapshot(), args.export, 0, args.format)
+        for k in range(1, args.steps + 1):
+            sim.step(1)
+            if k % args.every == 0 or k == args.steps:
+                write_frame(sim.snapshot(), args.export, k, args.format)
+    elif args.steps > 1:
         sim.step(1)          # the first step compiles; time the rest apart
         sim.step(args.steps - 1)
     elif args.steps == 1:
@@ -63,6 +71,90 @@ def cmd_simulate(args) -> int:
     return 0 if stats["finite"] else 3
 
 
+def _size(text):
+    try:
+        w, h = (int(x) for x in text.lower().split("x"))
+        if w < 16 or h < 16:
+            raise ValueError
+        return w, h
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected WIDTHxHEIGHT such as 1280x720, got {text!r}")
+
+
+def _positive(text):
+    v = int(text)
+    if v < 1:
+        raise argparse.ArgumentTypeError(f"must be >= 1, got {v}")
+    return v
+
+
+def default_scene() -> str:
+    here = Path("scenes/building.yaml")
+    return str(here if here.exists() else Path(__file__).resolve().parents[1] / "scenes" / "building.yaml")
+
+
+def _options(args):
+    from .canvas import RenderOptions
+    return RenderOptions(show_air=args.air, show_vectors=args.vectors)
+
+
+def _render(scene_path, frames, out, video, every, renderer, size, arch, options, progress=True):
+    from .camera import Camera
+    from .render import render_run
+    from .simulation import Simulation
+    scene = Scene.load(scene_path)
+    sim = Simulation(scene, arch=arch)
+    name, n = render_run(sim, Camera.for_scene(scene), options, frames, out_png=out, video=video, every=every,
+                         renderer=renderer, size=size, say=lambda m: print(m, file=sys.stderr), progress=progress)
+    return name, n, sim
+
+
+def cmd_render(args) -> int:
+    out = args.out or (None if args.video else f"{Path(args.scene).stem}.png")
+    name, n, _ = _render(args.scene, args.frames, out, args.video, args.every, args.renderer, args.size,
+                         args.arch, _options(args))
+    if out:
+        print(f"wrote {out} ({name})")
+    if args.video:
+        print(f"wrote {args.video}: {n} frames ({name})")
+    return 0
+
+
+def cmd_screenshots(args) -> int:
+    paths = sorted(Path(args.scenes).glob("*.yaml"))
+    for p in paths:
+        out = Path(args.dir) / f"{p.stem}.png"
+        name, _, _ = _render(str(p), args.frames, str(out), None, 1, args.renderer, args.size, args.arch,
+                             _options(args))
+        print(f"wrote {out} ({name}, {args.frames} steps)")
+    return 0
+
+
+def cmd_run(args) -> int:
+    from .app import display_available
+    scene = Scene.load(args.scene)      # a bad scene fails here, before any window
+    reason = None if display_available() else "no display (DISPLAY is not set)"
+    if reason is None:
+        from .render import vulkan_available
+        if not vulkan_available():
+            reason = "no Vulkan device for the GGUI window"
+    if reason is None:
+        from .app import Demo
+        Demo(args.scene, arch=args.arch, size=args.size).run(max_frames=args.max_frames, screenshot=args.screenshot)
+        if args.screenshot:
+            print(f"wrote {args.screenshot}")
+        return 0
+    out = args.screenshot or str(Path("screenshots") / f"{scene.name}.png")
+    print(f"{reason}: rendering {args.scene} headless instead", file=sys.stderr)
+    _render(args.scene, args.max_frames or HEADLESS_FRAMES, out, None, 1, "auto", args.size, args.arch,
+            _options(args), progress=False)
+    print(f"wrote {out}")
+    return 0
+
+
+HEADLESS_FRAMES = 480   # 20 s of snow at the seed's 24 steps/s: long enough for each scene's effect
+
+
 def build_parser() -> argparse.ArgumentParser:
     p = argparse.ArgumentParser(prog="taichi-snow", description=__doc__.splitlines()[0])
     sub = p.add_subparsers(dest="command", required=True)
@@ -76,7 +168,39 @@ def build_parser() -> argparse.ArgumentParser:
     s.add_argument("--seed", type=int, default=None)
     s.add_argument("--json", action="store_true", help="print one JSON object of statistics")
     s.add_argument("--out", help="write the final state to this .npz file")
+    s.add_argument("--export", metavar="DIR", help="write particle frames (kind, velocity) to DIR")
+    s.add_argument("--format", choices=["ply", "npz"], default="ply")
+    s.add_argument("--every", type=_positive, default=1, help="export every K steps")
     s.set_defaults(func=cmd_simulate)
+
+    def view_flags(q):
+        q.add_argument("--arch", choices=ARCH_CHOICES, default="cpu")
+        q.add_argument("--size", type=_size, default=(1280, 720), help="WIDTHxHEIGHT, default 1280x720")
+        q.add_argument("--air", action="store_true", help="show the air particles")
+        q.add_argument("--vectors", action="store_true", help="show snow velocity vectors")
+
+    r = sub.add_parser("run", help="the interactive demo (headless screenshot where there is no display)")
+    r.add_argument("scene", nargs="?", default=default_scene())
+    r.add_argument("--max-frames", type=_positive, default=None, help="quit after N frames")
+    r.add_argument("--screenshot", help="save the last frame to this PNG")
+    view_flags(r)
+    r.set_defaults(func=cmd_run)
+    d = sub.add_parser("render", help="render frames headless to PNG, GIF or MP4")
+    d.add_argument("scene")
+    d.add_argument("--frames", type=int, default=240, help="simulation steps to run")
+    d.add_argument("--out", help="PNG of the last frame")
+    d.add_argument("--video", help="FILE.gif or FILE.mp4")
+    d.add_argument("--every", type=_positive, default=1, help="a video frame every K steps")
+    d.add_argument("--renderer", choices=["auto", "ggui", "canvas"], default="auto")
+    view_flags(d)
+    d.set_defaults(func=cmd_render)
+    c = sub.add_parser("screenshots", help="regenerate screenshots/<scene>.png for every scene")
+    c.add_argument("--scenes", default="scenes")
+    c.add_argument("--dir", default="screenshots")
+    c.add_argument("--frames", type=int, default=HEADLESS_FRAMES)
+    c.add_argument("--renderer", choices=["auto", "ggui", "canvas"], default="auto")
+    view_flags(c)
+    c.set_defaults(func=cmd_screenshots)
     return p
 
 

@@ -75,6 +75,18 @@ class Simulation:
         self._wall.append((time.perf_counter() - t0, int(n)))
         return self
 
+    def set_wind(self, strength: float = 1.0, turn_degrees: float = 0.0):
+        """Scale every wind source and turn it about the vertical axis (for sliders)."""
+        w = self.wind
+        if w is None or w.n == 0:
+            return
+        if not hasattr(self, "_wind0"):
+            self._wind0 = w.vec.to_numpy()
+        a = np.radians(turn_degrees)
+        rot = np.array([[np.cos(a), 0, np.sin(a)], [0, 1, 0], [-np.sin(a), 0, np.cos(a)]])
+        fill(w.vec, self._wind0 @ rot.T)
+        w.strength[None] = strength
+
     # -- reading the state --------------------------------------------------------------------
     def snapshot(self) -> dict:
         """NumPy copies of the state, in metres and m/s; air_kind: 0 free, 1 fixed, 2 building, 3 mover."""

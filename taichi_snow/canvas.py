@@ -1,0 +1,517 @@
+"""The offscreen renderer: Taichi kernels draw a Simulation into an image, on any backend (no GGUI/Vulkan).
+
+One frame, composed in this order (all in kernels; Python only picks which kernels run):
+
+1. ``_background``: one thread per pixel casts a ray through the pixel centre and shades the sky
+   (a gradient by the ray's elevation), the ground plane y = 0 (a subtle grid every lattice spacing
+   over the domain footprint, a darker plane beyond, fading into the horizon), the building boxes
+   (slab method, Lambert shading with a fixed sun plus ambient) and the mover spheres (analytic,
+   with a highlight), with the buildings' and movers' shadows on everything. It writes the opaque
+   colour, the depth (view z: the distance along the camera's forward axis) and clears the
+   coverage buffers.
+2. Overlays rasterised per element, never per pixel over particles: the domain's 12 edges, air
+   particles (red free, purple fixed), snow discs and velocity vectors. Each writes *coverage* into
+   its own integer layer with ``atomic_max``; max is order independent, so a multi-threaded run
+   gives bit-identical images.
+3. ``_composite``: the layers are blended over the opaque colour in a fixed order and converted to
+   uint8, row 0 at the top.
+
+The depth test everywhere compares view z; the ray cast uses the direction
+forward + sx * right + sy * up, whose forward component is 1, so its ray parameter *is* view z.
+"""
+from dataclasses import dataclass
+
+import numpy as np
+import taichi as ti
+
+from . import lattice
+
+# Coverage layers, blended in this order over the opaque background.
+WIRE_HIDDEN, WIRE, AIR_FIXED, AIR_FREE, SNOW, VECTOR = range(6)
+N_LAYERS = 6
+# colour (RGB, 0..1) and peak opacity of each layer
+LAYER_COLOUR = (
+    (0.86, 0.90, 0.96),   # wire frame behind something opaque: faint
+    (0.86, 0.90, 0.96),   # wire frame in view
+    (0.58, 0.22, 0.78),   # fixed air (layers, walls): purple
+    (0.92, 0.12, 0.10),   # free air: red
+    (1.00, 1.00, 1.00),   # snow: white
+    (0.06, 0.12, 0.42),   # velocity vectors: dark blue
+)
+LAYER_ALPHA = (0.07, 0.55, 0.95, 0.95, 1.0, 0.92)
+FULL = 65535                    # coverage quantum: a fully covered pixel
+
+NEAR = 0.05                     # metres; nothing nearer the camera than this is drawn
+FAR = 1e30
+MAX_DISC_PX = 40.0              # a flake right at the lens is capped to this radius
+MAX_LINE_STEPS = 8192
+TILE = 8                        # pixels per side of a tile of the coarse depth buffer
+
+SKY_TOP = (0.24, 0.30, 0.40)
+SKY_HORIZON = (0.63, 0.69, 0.75)
+GROUND = (0.33, 0.38, 0.39)     # inside the domain's footprint (blue-grey, a touch of green)
+GROUND_GRID = (0.47, 0.53, 0.55)
+GROUND_OUTSIDE = (0.19, 0.21, 0.23)
+BUILDING = (0.74, 0.37, 0.25)   # warm brick
+MOVER = (1.00, 0.52, 0.08)      # orange
+LIGHT = (0.55, 0.75, 0.22)      # towards the sun (normalised below): top, +z and +x faces all differ
+AMBIENT = 0.34
+SHADOW = 0.45                   # the sun's share left in a shadow
+
+
+@dataclass
+class RenderOptions:
+    show_air: bool = False        # free air red, fixed air (kind 1 layers/walls) purple
+    show_vectors: bool = False    # snow velocity vectors, length = vel * vector_scale seconds
+    show_buildings: bool = True
+    vector_scale: float = 0.5
+    snow_size: float = 0.35       # flake radius in metres (projected; at least 1 pixel)
+
+
+def _sphere_list(sim):
+    """Air indices and radii of the mover spheres, and each chosen particle's offset from its path point.
+
+    At most 8 mover particles: one sphere of radius reach*spacing each. More (movers with a radius):
+    one sphere per mover at its path point, radius mover.radius + reach*spacing, taken from the
+    particle with zero offset (lattice.sphere_offsets always holds the centre), so periodic wrap
+    needs no care; failing that, from the first particle minus its offset (wrapped in the kernel).
+    """
+    if sim.air is None or not sim.scene.movers:
+        return [], [], []
+    kind = sim.layout.air_kind
+    reach = float(sim.scene.snow.reach * sim.scene.domain.spacing)
+    movers = np.flatnonzero(kind == lattice.MOVER)
+    if len(movers) == 0:
+        return [], [], []
+    if len(movers) <= 8:
+        return [int(i) for i in movers], [reach] * len(movers), [np.zeros(3)] * len(movers)
+    idx, rad, off = [], [], []
+    for m, cfg in enumerate(sim.scene.movers):
+        mine = movers[sim.layout.mover_id[movers] == m]
+        if len(mine) == 0:
+            continue
+        o = sim.layout.mover_offset[mine]
+        centre = np.flatnonzero(np.all(np.abs(o) < 1e-9, axis=1))
+        k = int(mine[centre[0]]) if len(centre) else int(mine[0])
+        idx.append(k)
+        rad.append(float(cfg.radius) + reach)
+        off.append(np.zeros(3) if len(centre) else np.asarray(sim.layout.mover_offset[k], float))
+    return idx, rad, off
+
+
+@ti.data_oriented
+class CanvasRenderer:
+    def __init__(self, sim, width: int = 1280, height: int = 720):
+        self.sim = sim
+        self.width, self.height = int(width), int(height)
+        if self.width < 1 or self.height < 1:
+            raise ValueError("width and height must be positive")
+        H, W = self.height, self.width
+        scene = sim.scene
+        self.size = tuple(float(s) for s in scene.domain.size)
+        self.spacing = float(scene.domain.spacing)
+        self.periodic = tuple(bool(p) for p in sim.periodic)
+        light = np.asarray(LIGHT, float)
+        self.light = tuple(float(x) for x in light / np.linalg.norm(light))
+
+        self.colour = ti.Vector.field(3, float, (H, W))      # opaque background
+        self.depth = ti.field(float, (H, W))                 # view z of the opaque surface
+        self.cov = ti.field(ti.i32, (N_LAYERS, H, W))        # coverage of each overlay, 0..FULL
+        self.tile_depth = ti.field(float, (-(-H // TILE), -(-W // TILE)))   # nearest opaque z per tile
+        self.tile_full = ti.field(ti.i32, (-(-H // TILE), -(-W // TILE)))   # fully snow-covered pixels
+
+        self.n_boxes = len(scene.buildings)
+        self.box_lo = ti.Vector.field(3, float, max(1, self.n_boxes))
+        self.box_hi = ti.Vector.field(3, float, max(1, self.n_boxes))
+        if self.n_boxes:
+            self.box_lo.from_numpy(np.array([b.box.min for b in scene.buildings], np.float32).astype(
+                ti.lang.util.to_numpy_type(self.box_lo.dtype)))
+            self.box_hi.from_numpy(np.array([b.box.max for b in scene.buildings], np.float32).astype(
+                ti.lang.util.to_numpy_type(self.box_hi.dtype)))
+
+        idx, rad, off = _sphere_list(sim)
+        self.n_spheres = len(idx)
+        ns = max(1, self.n_spheres)
+        self.sphere_idx = ti.field(ti.i32, ns)
+        self.sphere_rad = ti.field(float, ns)
+        self.sphere_off = ti.Vector.field(3, float, ns)
+        self.sphere_c = ti.Vector.field(3, float, ns)      # centres, refreshed every frame from the air
+        if self.n_spheres:
+            npf = ti.lang.util.to_numpy_type(self.sphere_rad.dtype)
+            self.sphere_idx.from_numpy(np.array(idx, np.int32))
+            self.sphere_rad.from_numpy(np.array(rad, npf))
+            self.sphere_off.from_numpy(np.array(off, npf).reshape(-1, 3))
+
+        self.edges = ti.Vector.field(3, float, (12, 2))
+        s = np.asarray(self.size)
+        corners = np.array([[i, j, k] for i in (0, 1) for j in (0, 1) for k in (0, 1)], float) * s
+        pairs = [(a, b) for a in range(8) for b in range(a + 1, 8) if bin(a ^ b).count("1") == 1]
+        self.edges.from_numpy(np.stack([corners[[a, b]] for a, b in pairs]).astype(
+            ti.lang.util.to_numpy_type(self.edges.dtype)))
+
+        self.n_snow = int(sim.snow.count)
+        self.snow_pos, self.snow_vel = sim.snow.pos, sim.snow.vel
+        self.n_air = int(sim.air.count) if sim.air is not None else 0
+        if sim.air is not None:
+            self.air_pos, self.air_kind = sim.air.pos, sim.air.kind
+
+    # ---------------------------------------------------------------- small device helpers
+    @ti.func
+    def _sky(self, d):
+        e = d[1] / d.norm()
+        t = ti.min(ti.max(e / 0.5, 0.0), 1.0)
+        return ti.Vector(SKY_HORIZON) * (1.0 - t) + ti.Vector(SKY_TOP) * t
+
+    @ti.func
+    def _box_hit(self, o, d, lo, hi, tmin):
+        """Entry t and face normal of the ray o + t d into the box [lo, hi]; t = FAR when missed."""
+        tn, tf = -FAR, FAR
+        axis = 0
+        for a in ti.static(range(3)):
+            da = d[a]
+            if ti.abs(da) < 1e-12:
+                if o[a] < lo[a] or o[a] > hi[a]:
+                    tf = -FAR                       # parallel to and outside the slab
+            else:
+                t0 = (lo[a] - o[a]) / da
+                t1 = (hi[a] - o[a]) / da
+                if t0 > t1:
+                    t0, t1 = t1, t0
+                if t0 > tn:
+                    tn = t0
+                    axis = a
+                tf = ti.min(tf, t1)
+        t = FAR
+        n = ti.Vector([0.0, 0.0, 0.0])
+        if tn <= tf and tn > tmin:
+            t = tn
+            for a in ti.static(range(3)):
+                if a == axis:
+                    n[a] = -1.0 if d[a] > 0 else 1.0
+        return t, n
+
+    @ti.func
+    def _sphere_hit(self, o, d, c, r, tmin):
+        oc = o - c
+        a = d.dot(d)
+        b = oc.dot(d)
+        cc = oc.dot(oc) - r * r
+        disc = b * b - a * cc
+        t = FAR
+        if disc > 0.0:
+            t0 = (-b - ti.sqrt(disc)) / a
+            if t0 > tmin:
+                t = t0
+        return t
+
+    @ti.func
+    def _occluded(self, p, L, boxes: ti.i32):
+        """Whether the ray from p towards the sun meets a building (if drawn) or a mover sphere."""
+        hit = False
+        if boxes != 0:
+            for k in range(self.n_boxes):
+                t, _ = self._box_hit(p, L, self.box_lo[k], self.box_hi[k], 0.0)
+                if t < FAR:
+                    hit = True
+        for s in range(self.n_spheres):
+            if self._sphere_hit(p, L, self.sphere_c[s], self.sphere_rad[s], 0.0) < FAR:
+                hit = True
+        return hit
+
+    # ---------------------------------------------------------------- 1. the opaque background
+    @ti.kernel
+    def _place_spheres(self):
+        for s in range(self.n_spheres):
+            c = self.air_pos[self.sphere_idx[s]] - self.sphere_off[s]
+            for a in ti.static(range(3)):
+                if ti.static(self.periodic[a]):
+                    c[a] -= self.size[a] * ti.floor(c[a] / self.size[a])
+            self.sphere_c[s] = c
+
+    @ti.kernel
+    def _background(self, cam: ti.math.vec3, right: ti.math.vec3, up: ti.math.vec3, fwd: ti.math.vec3,
+                    focal: float, boxes: ti.i32, layers: ti.i32):
+        W, H = self.width, self.height
+        L = ti.Vector(self.light)
+        sx_size, sz_size = self.size[0], self.size[2]
+        sp = self.spacing
+        fog_len = 3.0 * (self.size[0] + self.size[1] + self.size[2])
+        for i, j in self.colour:
+            for l in ti.static(range(N_LAYERS)):
+                if layers & (1 << l):                 # clear only the layers this frame draws
+                    self.cov[l, i, j] = 0
+            sx = (j + 0.5 - 0.5 * W) / focal
+            sy = (0.5 * H - (i + 0.5)) / focal
+            d = fwd + sx * right + sy * up            # forward component 1: t is view z
+            dn = d.normalized()
+            col = self._sky(d)
+            t_best = FAR
+            n = ti.Vector([0.0, 1.0, 0.0])
+            base = ti.Vector([0.0, 0.0, 0.0])
+            what = 0                                  # 0 sky, 1 ground, 2 box, 3 sphere
+            if ti.abs(d[1]) > 1e-12:
+                tg = -cam[1] / d[1]
+                if tg > NEAR:
+                    t_best = tg
+                    what = 1
+            if boxes != 0:
+                for k in range(self.n_boxes):
+                    t, nb = self._box_hit(cam, d, self.box_lo[k], self.box_hi[k], NEAR)
+                    if t < t_best:
+                        t_best, n, what = t, nb, 2
+            for s in range(self.n_spheres):
+                t = self._sphere_hit(cam, d, self.sphere_c[s], self.sphere_rad[s], NEAR)
+                if t < t_best:
+                    t_best, what = t, 3
+                    n = ((cam + t * d) - self.sphere_c[s]) / self.sphere_rad[s]
+            if what != 0:
+                p = cam + t_best * d
+                spec = 0.0
+                if what == 1:
+                    n = ti.Vector([0.0, 1.0, 0.0]) if cam[1] >= 0.0 else ti.Vector([0.0, -1.0, 0.0])
+                    inside = 0.0 <= p[0] <= sx_size and 0.0 <= p[2] <= sz_size
+                    if inside:
+                        # grid lines every spacing, anti-aliased by the pixel's footprint on the ground
+                        px = t_best / focal / ti.max(ti.abs(dn[1]), 0.25)
+                        width = ti.max(0.5 * px, 0.03 * sp)
+                        gx = ti.abs(p[0] / sp - ti.round(p[0] / sp)) * sp
+                        gz = ti.abs(p[2] / sp - ti.round(p[2] / sp)) * sp
+                        line = ti.max(ti.max(1.0 - gx / width, 0.0), ti.max(1.0 - gz / width, 0.0))
+                        fade = ti.min(ti.max(1.0 - px / (0.35 * sp), 0.0), 1.0) * ti.min(0.03 * sp / width, 1.0)
+                        w = ti.min(line * (0.35 + 0.65 * fade), 1.0) * 0.8
+                        base = ti.Vector(GROUND) * (1.0 - w) + ti.Vector(GROUND_GRID) * w
+                    else:
+                        base = ti.Vector(GROUND_OUTSIDE)
+                elif what == 2:
+                    base = ti.Vector(BUILDING)
+                else:
+                    base = ti.Vector(MOVER)
+                    h = (L - dn).normalized()
+                    spec = ti.max(n.dot(h), 0.0) ** 40 * 0.45
+                lam = ti.max(n.dot(L), 0.0)
+                if lam > 0.0 and self._occluded(p + n * 1e-3 * (1.0 + t_best * 1e-3), L, boxes):
+                    lam *= SHADOW
+                    spec = 0.0
+                shade = AMBIENT + (1.0 - AMBIENT) * lam
+                if what == 1:
+                    shade = 0.55 + 0.45 * lam / ti.max(L[1], 1e-6)   # the open ground is its base colour
+                col = base * shade + spec
+                fog = 1.0 - ti.exp(-t_best * dn.norm() / fog_len)
+                horizon = self._sky(ti.Vector([d[0], 0.0, d[2]]))
+                col = col * (1.0 - fog) + horizon * fog
+            self.colour[i, j] = col
+            self.depth[i, j] = t_best
+
+    # ---------------------------------------------------------------- 2. overlays, by coverage
+    @ti.func
+    def _plot(self, layer, x: ti.i32, y: ti.i32, w):
+        if 0 <= x < self.width and 0 <= y < self.height and w > 0.0:
+            q = ti.cast(ti.min(w, 1.0) * FULL + 0.5, ti.i32)
+            if self.cov[layer, y, x] < q:                  # a cheap read skips most atomics
+                ti.atomic_max(self.cov[layer, y, x], q)
+
+    @ti.func
+    def _disc(self, layer, p, radius, cam, right, up, fwd, focal, cull: ti.template()):
+        """Splat a soft disc of `radius` metres at world point p, depth tested against the background.
+
+        Per-pixel depth reads are skipped where the flake lies in front of the nearest opaque surface
+        of every tile it touches (the common case). With `cull`, tiles whose pixels are all fully
+        covered already are counted, and a disc touching only such tiles is skipped: it could not
+        change the max, so the image stays the same whatever the order, only cheaper when dense.
+        """
+        d = p - cam
+        z = d.dot(fwd)
+        if z > NEAR:
+            W, H = self.width, self.height
+            x = 0.5 * W + focal * d.dot(right) / z
+            y = 0.5 * H - focal * d.dot(up) / z
+            r = ti.min(ti.max(radius * focal / z, 1.0), MAX_DISC_PX)
+            soft = 1.0 + 0.12 * r                         # edge width, px: anti-aliased, a little soft
+            reach = r + 0.5 * soft
+            if x + reach > 0.0 and x - reach < W and y + reach > 0.0 and y - reach < H:
+                j0 = ti.max(ti.cast(ti.floor(x - reach), ti.i32), 0)
+                j1 = ti.min(ti.cast(ti.floor(x + reach), ti.i32), W - 1)
+                i0 = ti.max(ti.cast(ti.floor(y - reach), ti.i32), 0)
+                i1 = ti.min(ti.cast(ti.floor(y + reach), ti.i32), H - 1)
+                zmin = FAR
+                todo = not ti.static(cull)
+                for a in range(i0 // TILE, i1 // TILE + 1):
+                    for b in range(j0 // TILE, j1 // TILE + 1):
+                        zmin = ti.min(zmin, self.tile_depth[a, b])
+                        if ti.static(cull):
+                            cap = (ti.min(H, (a + 1) * TILE) - a * TILE) * (ti.min(W, (b + 1) * TILE) - b * TILE)
+                            if self.tile_full[a, b] < cap:
+                                todo = True
+                if todo:
+                    in_front = z < zmin
+                    inv_soft = 1.0 / soft
+                    for ii in range(i0, i1 + 1):
+                        dy = ii + 0.5 - y
+                        for jj in range(j0, j1 + 1):
+                            visible = in_front
+                            if not in_front:
+                                visible = z < self.depth[ii, jj]
+                            if visible:
+                                dx = jj + 0.5 - x
+                                c = ti.min(ti.max((r - ti.sqrt(dx * dx + dy * dy)) * inv_soft + 0.5, 0.0), 1.0)
+                                q = ti.cast(c * FULL + 0.5, ti.i32)
+                                if self.cov[layer, ii, jj] < q:       # a cheap read skips most atomics
+                                    old = ti.atomic_max(self.cov[layer, ii, jj], q)
+                                    if ti.static(cull):
+                                        if q == FULL and old < FULL:  # exactly one thread fills a pixel
+                                            ti.atomic_add(self.tile_full[ii // TILE, jj // TILE], 1)
+
+    @ti.kernel
+    def _tiles(self):
+        """The nearest opaque depth of each TILE x TILE block of pixels."""
+        for a, b in self.tile_depth:
+            m = FAR
+            for u in range(TILE):
+                for v in range(TILE):
+                    i, j = a * TILE + u, b * TILE + v
+                    if i < self.height and j < self.width:
+                        m = ti.min(m, self.depth[i, j])
+            self.tile_depth[a, b] = m
+            self.tile_full[a, b] = 0
+
+    @ti.func
+    def _line(self, a, b, layer, hidden_layer, bias, cam, right, up, fwd, focal):
+        """Rasterise the world segment a-b (Wu-style DDA, ~1 px); pixels behind the opaque depth go to
+        `hidden_layer` (or nowhere if it is negative)."""
+        za = (a - cam).dot(fwd)
+        zb = (b - cam).dot(fwd)
+        if za > NEAR or zb > NEAR:
+            if za <= NEAR:                                 # clip at the near plane
+                a = a + (b - a) * ((NEAR - za) / (zb - za))
+                za = NEAR
+            elif zb <= NEAR:
+                b = b + (a - b) * ((NEAR - zb) / (za - zb))
+                zb = NEAR
+            W, H = self.width, self.height
+            da, db = a - cam, b - cam
+            xa = 0.5 * W + focal * da.dot(right) / za
+            ya = 0.5 * H - focal * da.dot(up) / za
+            xb = 0.5 * W + focal * db.dot(right) / zb
+            yb = 0.5 * H - focal * db.dot(up) / zb
+            # clip to the screen (Liang-Barsky); 1/z stays linear in screen space
+            s0, s1 = 0.0, 1.0
+            ex, ey = xb - xa, yb - ya
+            ok = True
+            for k in ti.static(range(4)):
+                pk = -ex if k == 0 else (ex if k == 1 else (-ey if k == 2 else ey))
+                qk = (xa + 2.0) if k == 0 else ((W + 2.0 - xa) if k == 1 else ((ya + 2.0) if k == 2 else (H + 2.0 - ya)))
+                if ti.abs(pk) < 1e-12:
+                    if qk < 0.0:
+                        ok = False
+                else:
+                    r = qk / pk
+                    if pk < 0.0:
+                        s0 = ti.max(s0, r)
+                    else:
+                        s1 = ti.min(s1, r)
+            if ok and s0 <= s1:
+                ia, ib = 1.0 / za, 1.0 / zb
+                x0, y0 = xa + s0 * ex, ya + s0 * ey
+                x1, y1 = xa + s1 * ex, ya + s1 * ey
+                i0, i1 = ia + s0 * (ib - ia), ia + s1 * (ib - ia)
+                lx, ly = x1 - x0, y1 - y0
+                steep = ti.abs(ly) > ti.abs(lx)
+                n = ti.min(ti.cast(ti.ceil(ti.max(ti.abs(lx), ti.abs(ly))), ti.i32) + 1, MAX_LINE_STEPS)
+                for k in range(n):
+                    s = 0.0 if n == 1 else k / (n - 1.0)
+                    x = x0 + s * lx
+                    y = y0 + s * ly
+                    z = 1.0 / (i0 + s * (i1 - i0))
+                    major = ti.cast(ti.floor(y if steep else x), ti.i32)
+                    m = (x if steep else y) - 0.5
+                    m0 = ti.floor(m)
+                    f = m - m0
+                    for side in ti.static(range(2)):
+                        minor = ti.cast(m0, ti.i32) + side
+                        w = (1.0 - f) if side == 0 else f
+                        px = minor if steep else major
+                        py = major if steep else minor
+                        if 0 <= px < W and 0 <= py < H:
+                            if z <= self.depth[py, px] * (1.0 + bias):
+                                self._plot(layer, px, py, w)
+                            elif hidden_layer >= 0:
+                                self._plot(hidden_layer, px, py, w)
+
+    @ti.kernel
+    def _wire(self, cam: ti.math.vec3, right: ti.math.vec3, up: ti.math.vec3, fwd: ti.math.vec3, focal: float):
+        for e in range(12):
+            self._line(self.edges[e, 0], self.edges[e, 1], WIRE, WIRE_HIDDEN, 0.01, cam, right, up, fwd, focal)
+
+    @ti.kernel
+    def _air(self, cam: ti.math.vec3, right: ti.math.vec3, up: ti.math.vec3, fwd: ti.math.vec3, focal: float,
+             radius: float, with_buildings: ti.i32):
+        for q in range(self.n_air):
+            k = self.air_kind[q]
+            layer = -1
+            if k == lattice.FREE:
+                layer = AIR_FREE
+            elif k == lattice.LAYER or k == lattice.WALL or (k == lattice.BUILDING and with_buildings == 0):
+                layer = AIR_FIXED
+            if layer >= 0:
+                self._disc(layer, ti.cast(self.air_pos[q], float), radius, cam, right, up, fwd, focal, False)
+
+    @ti.kernel
+    def _snow(self, cam: ti.math.vec3, right: ti.math.vec3, up: ti.math.vec3, fwd: ti.math.vec3, focal: float,
+              radius: float):
+        for q in range(self.n_snow):
+            self._disc(SNOW, ti.cast(self.snow_pos[q], float), radius, cam, right, up, fwd, focal, True)
+
+    @ti.kernel
+    def _vectors(self, cam: ti.math.vec3, right: ti.math.vec3, up: ti.math.vec3, fwd: ti.math.vec3, focal: float,
+                 scale: float):
+        for q in range(self.n_snow):
+            p = ti.cast(self.snow_pos[q], float)
+            v = ti.cast(self.snow_vel[q], float)
+            self._line(p, p + v * scale, VECTOR, -1, 0.005, cam, right, up, fwd, focal)
+
+    # ---------------------------------------------------------------- 3. composite
+    @ti.kernel
+    def _composite(self, out: ti.types.ndarray(dtype=ti.u8, ndim=3), layers: ti.i32):
+        for i, j in self.colour:
+            c = self.colour[i, j]
+            for l in ti.static(range(N_LAYERS)):
+                if layers & (1 << l):
+                    a = self.cov[l, i, j] * (LAYER_ALPHA[l] / FULL)
+                    c = c * (1.0 - a) + ti.Vector(LAYER_COLOUR[l]) * a
+            for ch in ti.static(range(3)):
+                v = c[ch]
+                if not (v >= 0.0):          # NaN or negative
+                    v = 0.0
+                out[i, j, ch] = ti.cast(ti.min(v, 1.0) * 255.0 + 0.5, ti.u8)
+
+    # ---------------------------------------------------------------- the frame
+    def render(self, camera, options: RenderOptions = RenderOptions()) -> np.ndarray:
+        """The frame as a (height, width, 3) uint8 array, row 0 at the top."""
+        r, u, f = camera.basis()
+        pos = np.asarray(camera.position, float)
+        if not (np.all(np.isfinite(pos)) and np.all(np.isfinite(r)) and np.all(np.isfinite(u))):
+            raise ValueError("camera position and lookat must be finite and distinct")
+        focal = float(camera.focal(self.height))
+        view = (ti.Vector(list(pos)), ti.Vector(list(r)), ti.Vector(list(u)), ti.Vector(list(f)), focal)
+        boxes = int(bool(options.show_buildings))
+        air = bool(options.show_air) and self.n_air > 0
+        snow = self.n_snow > 0
+        vectors = snow and bool(options.show_vectors)
+        layers = (1 << WIRE) | (1 << WIRE_HIDDEN)
+        layers |= ((1 << AIR_FREE) | (1 << AIR_FIXED)) if air else 0
+        layers |= (1 << SNOW) if snow else 0
+        layers |= (1 << VECTOR) if vectors else 0
+        if self.n_spheres:
+            self._place_spheres()
+        self._background(*view, boxes, layers)
+        self._tiles()
+        self._wire(*view)
+        if air:
+            self._air(*view, 0.1 * self.spacing, boxes)
+        if snow:
+            self._snow(*view, float(options.snow_size))
+        if vectors:
+            self._vectors(*view, float(options.vector_scale))
+        image = np.empty((self.height, self.width, 3), np.uint8)
+        self._composite(image, layers)
+        return image

@@ -21,6 +21,8 @@ class Air:
         self.re = float(scene.air.reach * scene.domain.spacing)
         self.wind = wind
         self.has_wind = wind.n > 0
+        self.stable = scene.time.integrator == "stable"
+        self.r_floor = 0.05 * float(scene.domain.spacing)   # stable: w1 stays finite
         n = max(1, self.count)
         self.pos = ti.Vector.field(3, float, n)
         self.vel = ti.Vector.field(3, float, n)
@@ -57,14 +59,17 @@ class Air:
         for i in range(self.n_free):
             f = self.force[i]
             if ti.static(self.has_wind):
-                f += self.wind.accel(self.mask[i], self.pos[i], self.vel[i], t)
+                f += self.wind.accel(self.mask[i], self.pos[i], self.vel[i], t, dt)
             self.vel[i] += f * dt
             self.pos[i] = self.confine(i, self.pos[i] + self.vel[i] * dt)
 
     @ti.func
     def repulsion_pair(self, i, j, d, r, acc: ti.template()):
         if j != i:
-            acc += -self.alpha[None] * d * w1(r, self.re)   # the sum in (2.8)
+            if ti.static(self.stable):
+                acc += -self.alpha[None] * d * w1(ti.max(r, self.r_floor), self.re)
+            else:
+                acc += -self.alpha[None] * d * w1(r, self.re)   # the sum in (2.8)
             if ti.static(self.viscous):
                 acc += self.nu / self.sigma * (self.vel[j] - self.vel[i]) * w2(r, self.re)
 
@@ -90,3 +95,10 @@ class Air:
             r = (self.grid.min_image(self.pos[i] - centre)).norm()
             if r < radius:
                 self.vel[i] += dv * (1.0 - r / radius)
+
+    @ti.kernel
+    def max_speed(self) -> float:
+        v = 0.0
+        for i in range(self.count):
+            ti.atomic_max(v, self.vel[i].norm())
+        return v

@@ -86,13 +86,14 @@ class Grid:
         """
         base = self.cell_coord(p)
         r2max = radius * radius
-        for off in ti.static(ti.grouped(ti.ndrange((-1, 2), (-1, 2), (-1, 2)))):
+        for o in range(27):  # a runtime loop: unrolling 27 cells made each kernel take ~5 s to compile
+            off = ti.Vector([o // 9 - 1, (o // 3) % 3 - 1, o % 3 - 1])
             c = base + off
             valid = True
             for a in ti.static(range(3)):
                 if ti.static(self.periodic[a]):
-                    if ti.static(self.dims[a] == 1 and off[a] != 0):
-                        valid = False
+                    if ti.static(self.dims[a] == 1):
+                        valid = valid and off[a] == 0
                     c[a] = (c[a] + self.dims[a]) % self.dims[a]
                 elif c[a] < 0 or c[a] >= self.dims[a]:
                     valid = False

@@ -211,6 +211,12 @@ def main(argv=None) -> int:
     except SceneError as e:
         print(str(e), file=sys.stderr)
         return 2
+    except Exception as e:   # the watchdog: one line, exit 3
+        from .watchdog import SimulationDiverged
+        if isinstance(e, SimulationDiverged):
+            print(f"{args.scene}: {e}", file=sys.stderr)
+            return 3
+        raise
 
 
 if __name__ == "__main__":

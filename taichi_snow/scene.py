@@ -22,7 +22,7 @@ from pathlib import Path
 import numpy as np
 import yaml
 
-INTEGRATORS = ("paper",)
+INTEGRATORS = ("paper", "stable")
 SIDES = ("periodic", "walls")
 LAYERS = ("bottom", "top")
 AIR_MODELS = ("particles", "none")

@@ -14,11 +14,16 @@ from .lattice import PUBLIC_KIND
 from .runtime import fill
 from .movers import Movers
 from .snow import GRAVITY, Snow, drag_coefficient
+from .watchdog import SimulationDiverged, Watchdog  # noqa: F401
 from .wind import Wind
 
 
+CFL = 0.2             # stable: the largest displacement in a substep, in spacings (0.5 x 0.4)
+MAX_SUBSTEPS = 4096
+
+
 class Simulation:
-    def __init__(self, scene, arch: str = "cpu", precision: str = "f32", seed=None):
+    def __init__(self, scene, arch: str = "cpu", precision: str = "f32", seed=None, watchdog_every: int = 1):
         if seed is not None:
             scene = scene.replace(seed=int(seed))
         self.scene = scene
@@ -33,15 +38,19 @@ class Simulation:
         size = scene.domain.size
         self.features = lattice.features(scene, self.layout)
         has_air = scene.air.model == "particles" and len(self.layout.air_pos) > 0
-        self.wind = Wind(scene.wind) if has_air else None
+        self.wind = Wind(scene.wind, exact=scene.time.integrator == "stable") if has_air else None
         snow_query = max(scene.snow.reach * scene.domain.spacing, scene.snow.collision_distance)
         self.air = Air(scene, self.layout, self.wind, snow_query, self.periodic) if has_air else None
         first_mover = int(np.searchsorted(self.layout.air_kind, lattice.MOVER)) if has_air else 0
         self.movers = (Movers(scene.movers, self.layout, first_mover, size, self.periodic)
                        if has_air and scene.movers else None)
         self.snow = Snow(scene, self.layout, self.air, self.periodic, self.features)
+        self.stable = scene.time.integrator == "stable"
         self.steps_done = 0
         self.t = 0.0
+        self.substeps_taken = 0              # over all steps (the stable integrator adapts them)
+        self.watchdog_every = int(watchdog_every)
+        self.watchdog = Watchdog(self) if self.watchdog_every > 0 else None
         self._wall = []       # seconds per step() call, with the step count
 
     # -- the time step ------------------------------------------------------------------------
@@ -57,20 +66,45 @@ class Simulation:
             air.grid.build()                             # bins of r^{n+1} for the snow
             if snow.reacts:
                 snow.grid.build()                        # 4. (2.13) from u^n, r^n of the snow
-                snow.reaction()
+                snow.reaction(dt)
         if snow.count:
             vy0 = float(snow.respawn_velocity()[1])
-            snow.advance(self.steps_done * self.substeps + self._sub, dt, vy0)   # 3. (2.11), (2.12)
+            snow.advance(self.substeps_taken + self._sub, dt, vy0)   # 3. (2.11), (2.12)
         self.t += dt
 
+    def substeps_for_step(self) -> int:
+        """`substeps`, or for the stable integrator as many as its limits ask (MAX_SUBSTEPS at most):
+        CFL, the largest displacement in a substep under CFL x spacing; and the repulsion's
+        stiffness, omega h under 1/2 with omega^2 ~ alpha x 26 neighbours."""
+        n = self.substeps
+        if not self.stable:
+            return n
+        s = float(self.scene.domain.spacing)
+        vmax = max(self.air.max_speed() if self.air is not None else 0.0,
+                   self.snow.max_speed() if self.snow.count else 0.0)
+        n = max(n, int(np.ceil(self.dt * vmax / (CFL * s))))
+        if self.movers is not None:   # no tunnelling: a mover moves at most the collision distance
+            vm = max(m.speed for m in self.scene.movers)
+            n = max(n, int(np.ceil(self.dt * vm / max(self.scene.snow.collision_distance, 1e-3 * s))))
+        if self.air is not None:
+            omega = np.sqrt(max(float(self.air.alpha[None]), 0.0) * 26.0)
+            n = max(n, int(np.ceil(self.dt * omega / 0.5)), int(np.ceil(self.dt * self.scene.air.viscosity / 0.5)))
+        if not np.isfinite(n):
+            return MAX_SUBSTEPS
+        return int(min(n, MAX_SUBSTEPS))
+
     def step(self, n: int = 1):
-        """Advance n steps of dt, each split into `substeps` equal substeps."""
+        """Advance n steps of dt, each split into substeps (fixed, or adaptive when stable)."""
         t0 = time.perf_counter()
-        h = self.dt / self.substeps
         for _ in range(int(n)):
-            for self._sub in range(self.substeps):
+            k = self.substeps_for_step()
+            h = self.dt / k
+            for self._sub in range(k):
                 self._substep(h)
+            self.substeps_taken += k
             self.steps_done += 1
+            if self.watchdog is not None and self.steps_done % self.watchdog_every == 0:
+                self.watchdog.check()
         ti.sync()
         self._wall.append((time.perf_counter() - t0, int(n)))
         return self
@@ -136,6 +170,8 @@ class Simulation:
             "sim_time_s": self.steps_done * self.dt,
             "dt": self.dt,
             "substeps": self.substeps,
+            "integrator": self.scene.time.integrator,
+            "substeps_mean": self.substeps_taken / self.steps_done if self.steps_done else float(self.substeps),
             "arch": self.arch,
             "air_particles": self.layout.counts(),
             "snow_particles": int(self.snow.count),

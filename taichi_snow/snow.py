@@ -46,6 +46,7 @@ class Snow:
         self.boxes = [(b.box.min, b.box.max) for b in scene.buildings]
         self.collides = "collision" in features
         self.reacts = "reaction" in features
+        self.stable = scene.time.integrator == "stable"   # exact drag and reaction
         n = max(1, self.count)
         self.pos = ti.Vector.field(3, float, n)
         self.vel = ti.Vector.field(3, float, n)
@@ -104,7 +105,18 @@ class Snow:
                 jit = (uniform3(i, step, 0, self.seed) * 2.0 - 1.0) * self.jitter
                 acc = ti.Vector([jit[0] * self.sigma, jit[1] * self.sigma, jit[2] * self.sigma, self.sigma, 0.0])
             su = ti.Vector([acc[0], acc[1], acc[2]])
-            u = u + dt * (-self.b[None] * (u * acc[3] - su) + g)
+            if ti.static(self.stable):
+                # du/dt = -k (u - u_air) + g with k = b sum w2, integrated exactly over dt
+                k = self.b[None] * acc[3]
+                x = k * dt
+                e = -ti.math.exp(-x) + 1.0            # 1 - exp(-k dt)
+                frac = dt                              # (1 - exp(-k dt)) / k, -> dt as k -> 0
+                if x > 1e-6:
+                    frac = e / k
+                u_air = su / ti.max(acc[3], 1e-30)
+                u = u + (u_air - u) * e + g * frac
+            else:
+                u = u + dt * (-self.b[None] * (u * acc[3] - su) + g)
             p = p + u * dt
             hit = acc[4] > 0.0
             if ti.static(len(self.boxes) > 0):
@@ -131,12 +143,37 @@ class Snow:
     # -- the reaction (2.13), gathered by each free air particle over the snow grid ----------
     @ti.func
     def reaction_pair(self, j, i, d, r, acc: ti.template()):
-        acc += -self.alpha_b[None] * self.b[None] * (self.air.vel[j] - self.vel[i]) * w2(r, self.re)
+        w = w2(r, self.re)
+        acc[0] += w * self.vel[i][0]
+        acc[1] += w * self.vel[i][1]
+        acc[2] += w * self.vel[i][2]
+        acc[3] += w
 
     @ti.kernel
-    def reaction(self):
-        """f_j = sum_i -alpha_b b (u_j^{n+1} - u_i^n) w2(|r_i^n - r_j^{n+1}|), for the next step."""
+    def reaction(self, dt: float):
+        """f_j = sum_i -alpha_b b (u_j^{n+1} - u_i^n) w2(|r_i^n - r_j^{n+1}|), for the next step.
+
+        The stable integrator applies the same drag exactly: u_j relaxes toward the w2-weighted
+        snow velocity at rate k = alpha_b b sum w2, so f dt = (u_snow - u_j)(1 - exp(-k dt)).
+        """
         for j in range(self.air.n_free):
-            acc = ti.Vector([0.0, 0.0, 0.0])
+            acc = ti.Vector([0.0, 0.0, 0.0, 0.0])
             self.grid.for_each_neighbor(j, self.air.pos[j], self.re, self.reaction_pair, acc)
-            self.air.force[j] = acc
+            su = ti.Vector([acc[0], acc[1], acc[2]])
+            u = self.air.vel[j]
+            k = self.alpha_b[None] * self.b[None]
+            if ti.static(self.stable):
+                rate = k * acc[3]
+                f = ti.Vector([0.0, 0.0, 0.0])
+                if acc[3] > 0.0:
+                    f = (su / acc[3] - u) * (-ti.math.exp(-rate * dt) + 1.0) / dt
+                self.air.force[j] = f
+            else:
+                self.air.force[j] = -k * (u * acc[3] - su)
+
+    @ti.kernel
+    def max_speed(self) -> float:
+        v = 0.0
+        for i in range(self.count):
+            ti.atomic_max(v, self.vel[i].norm())
+        return v

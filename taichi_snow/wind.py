@@ -20,7 +20,8 @@ def inside_box(p, lo, hi):
 
 @ti.data_oriented
 class Wind:
-    def __init__(self, sources):
+    def __init__(self, sources, exact: bool = False):
+        self.exact = exact          # the stable integrator relaxes toward a target exactly
         self.n = len(sources)
         if self.n > 32:
             raise ValueError("at most 32 wind sources are supported")
@@ -49,7 +50,7 @@ class Wind:
         fill(self.hi, hi)
 
     @ti.func
-    def accel(self, mask, p, u, t):
+    def accel(self, mask, p, u, t, dt):
         """External acceleration on one free air particle at p with velocity u, time t."""
         f = ti.Vector([0.0, 0.0, 0.0])
         for w in ti.static(range(self.n)):
@@ -66,6 +67,9 @@ class Wind:
                     period, amp = ti.static(self.gust[w])
                     g *= 1.0 + amp * ti.sin(2.0 * math.pi * t / period)
                 if ti.static(self.target[w]):
-                    g = (g - u) / ti.static(self.relax[w])
+                    if ti.static(self.exact):   # u -> g exactly over dt: stable for any dt/relax
+                        g = (g - u) * (-ti.math.exp(-dt / ti.static(self.relax[w])) + 1.0) / dt
+                    else:
+                        g = (g - u) / ti.static(self.relax[w])
                 f += g
         return f

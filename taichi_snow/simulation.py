@@ -129,9 +129,11 @@ class Simulation:
         if self.air is not None:
             out["air_pos"] = self.air.pos.to_numpy()[:na].astype(np.float64)
             out["air_vel"] = self.air.vel.to_numpy()[:na].astype(np.float64)
+            out["air_force"] = self.air.force.to_numpy()[:na].astype(np.float64)
         else:
             out["air_pos"] = np.zeros((0, 3))
             out["air_vel"] = np.zeros((0, 3))
+            out["air_force"] = np.zeros((0, 3))
         out["air_kind"] = PUBLIC_KIND[self.layout.air_kind[:na]].astype(np.int32)
         ns = self.snow.count
         out["snow_pos"] = self.snow.pos.to_numpy()[:ns].astype(np.float64)
@@ -142,7 +144,9 @@ class Simulation:
         """Set positions and velocities from a snapshot (same scene, same particle order)."""
         if self.air is not None:
             n = len(self.layout.air_pos)
-            for name, field in (("air_pos", self.air.pos), ("air_vel", self.air.vel)):
+            for name, field in (("air_pos", self.air.pos), ("air_vel", self.air.vel), ("air_force", self.air.force)):
+                if name not in snap:
+                    continue
                 a = field.to_numpy()
                 a[:n] = snap[name]
                 fill(field, a)

@@ -25,20 +25,20 @@ import numpy as np
 import taichi as ti
 
 from . import lattice
+from .runtime import fill
 
 # Coverage layers, blended in this order over the opaque background.
-WIRE_HIDDEN, WIRE, AIR_FIXED, AIR_FREE, SNOW, VECTOR = range(6)
-N_LAYERS = 6
+WIRE, AIR_FIXED, AIR_FREE, SNOW, VECTOR = range(5)
+N_LAYERS = 5
 # colour (RGB, 0..1) and peak opacity of each layer
 LAYER_COLOUR = (
-    (0.86, 0.90, 0.96),   # wire frame behind something opaque: faint
-    (0.86, 0.90, 0.96),   # wire frame in view
+    (0.86, 0.90, 0.96),   # domain wire frame: thin light lines
     (0.58, 0.22, 0.78),   # fixed air (layers, walls): purple
     (0.92, 0.12, 0.10),   # free air: red
     (1.00, 1.00, 1.00),   # snow: white
     (0.06, 0.12, 0.42),   # velocity vectors: dark blue
 )
-LAYER_ALPHA = (0.07, 0.55, 0.95, 0.95, 1.0, 0.92)
+LAYER_ALPHA = (0.55, 0.95, 0.95, 1.0, 0.85)
 FULL = 65535                    # coverage quantum: a fully covered pixel
 
 NEAR = 0.05                     # metres; nothing nearer the camera than this is drawn
@@ -116,6 +116,7 @@ class CanvasRenderer:
 
         self.colour = ti.Vector.field(3, float, (H, W))      # opaque background
         self.depth = ti.field(float, (H, W))                 # view z of the opaque surface
+        self.surface = ti.field(ti.i32, (H, W))              # which surface the centre ray hit
         self.cov = ti.field(ti.i32, (N_LAYERS, H, W))        # coverage of each overlay, 0..FULL
         self.tile_depth = ti.field(float, (-(-H // TILE), -(-W // TILE)))   # nearest opaque z per tile
         self.tile_full = ti.field(ti.i32, (-(-H // TILE), -(-W // TILE)))   # fully snow-covered pixels
@@ -124,10 +125,8 @@ class CanvasRenderer:
         self.box_lo = ti.Vector.field(3, float, max(1, self.n_boxes))
         self.box_hi = ti.Vector.field(3, float, max(1, self.n_boxes))
         if self.n_boxes:
-            self.box_lo.from_numpy(np.array([b.box.min for b in scene.buildings], np.float32).astype(
-                ti.lang.util.to_numpy_type(self.box_lo.dtype)))
-            self.box_hi.from_numpy(np.array([b.box.max for b in scene.buildings], np.float32).astype(
-                ti.lang.util.to_numpy_type(self.box_hi.dtype)))
+            fill(self.box_lo, np.array([b.box.min for b in scene.buildings]))
+            fill(self.box_hi, np.array([b.box.max for b in scene.buildings]))
 
         idx, rad, off = _sphere_list(sim)
         self.n_spheres = len(idx)
@@ -137,17 +136,15 @@ class CanvasRenderer:
         self.sphere_off = ti.Vector.field(3, float, ns)
         self.sphere_c = ti.Vector.field(3, float, ns)      # centres, refreshed every frame from the air
         if self.n_spheres:
-            npf = ti.lang.util.to_numpy_type(self.sphere_rad.dtype)
-            self.sphere_idx.from_numpy(np.array(idx, np.int32))
-            self.sphere_rad.from_numpy(np.array(rad, npf))
-            self.sphere_off.from_numpy(np.array(off, npf).reshape(-1, 3))
+            fill(self.sphere_idx, np.array(idx))
+            fill(self.sphere_rad, np.array(rad))
+            fill(self.sphere_off, np.array(off).reshape(-1, 3))
 
         self.edges = ti.Vector.field(3, float, (12, 2))
         s = np.asarray(self.size)
         corners = np.array([[i, j, k] for i in (0, 1) for j in (0, 1) for k in (0, 1)], float) * s
         pairs = [(a, b) for a in range(8) for b in range(a + 1, 8) if bin(a ^ b).count("1") == 1]
-        self.edges.from_numpy(np.stack([corners[[a, b]] for a, b in pairs]).astype(
-            ti.lang.util.to_numpy_type(self.edges.dtype)))
+        fill(self.edges, np.stack([corners[[a, b]] for a, b in pairs]))
 
         self.n_snow = int(sim.snow.count)
         self.snow_pos, self.snow_vel = sim.snow.pos, sim.snow.vel
@@ -228,79 +225,115 @@ class CanvasRenderer:
                     c[a] -= self.size[a] * ti.floor(c[a] / self.size[a])
             self.sphere_c[s] = c
 
+    @ti.func
+    def _shade(self, cam, d, focal, boxes):
+        """Colour, view z and surface id of the ray cam + t d (d's forward component is 1)."""
+        L = ti.Vector(self.light)
+        sp = self.spacing
+        fog_len = 3.0 * (self.size[0] + self.size[1] + self.size[2])
+        dn = d.normalized()
+        col = self._sky(d)
+        t_best = FAR
+        n = ti.Vector([0.0, 1.0, 0.0])
+        base = ti.Vector([0.0, 0.0, 0.0])
+        what = 0                                  # 0 sky, 1 ground, 2 box, 3 sphere
+        ident = 0
+        if ti.abs(d[1]) > 1e-12:
+            tg = -cam[1] / d[1]
+            if tg > NEAR:
+                t_best, what = tg, 1
+        if boxes != 0:
+            for k in range(self.n_boxes):
+                t, nb = self._box_hit(cam, d, self.box_lo[k], self.box_hi[k], NEAR)
+                if t < t_best:
+                    t_best, n, what = t, nb, 2
+                    ident = 16 + 8 * k + ti.cast(nb.dot(ti.Vector([1.0, 2.0, 3.0])) + 3.0, ti.i32)
+        for s in range(self.n_spheres):
+            t = self._sphere_hit(cam, d, self.sphere_c[s], self.sphere_rad[s], NEAR)
+            if t < t_best:
+                t_best, what = t, 3
+                n = ((cam + t * d) - self.sphere_c[s]) / self.sphere_rad[s]
+                ident = (1 << 20) + s
+        if what != 0:
+            p = cam + t_best * d
+            spec = 0.0
+            if what == 1:
+                n = ti.Vector([0.0, 1.0, 0.0]) if cam[1] >= 0.0 else ti.Vector([0.0, -1.0, 0.0])
+                if 0.0 <= p[0] <= self.size[0] and 0.0 <= p[2] <= self.size[2]:
+                    ident = 1
+                    # grid lines every spacing, anti-aliased by the pixel's footprint on the ground
+                    px = t_best / focal / ti.max(ti.abs(dn[1]), 0.25)
+                    width = ti.max(0.5 * px, 0.03 * sp)
+                    gx = ti.abs(p[0] / sp - ti.round(p[0] / sp)) * sp
+                    gz = ti.abs(p[2] / sp - ti.round(p[2] / sp)) * sp
+                    line = ti.max(ti.max(1.0 - gx / width, 0.0), ti.max(1.0 - gz / width, 0.0))
+                    fade = ti.min(ti.max(1.0 - px / (0.35 * sp), 0.0), 1.0) * ti.min(0.03 * sp / width, 1.0)
+                    w = ti.min(line * (0.35 + 0.65 * fade), 1.0) * 0.8
+                    base = ti.Vector(GROUND) * (1.0 - w) + ti.Vector(GROUND_GRID) * w
+                else:
+                    ident = 2
+                    base = ti.Vector(GROUND_OUTSIDE)
+            elif what == 2:
+                base = ti.Vector(BUILDING)
+            else:
+                base = ti.Vector(MOVER)
+                h = (L - dn).normalized()
+                spec = ti.max(n.dot(h), 0.0) ** 40 * 0.45
+            lam = ti.max(n.dot(L), 0.0)
+            if lam > 0.0 and self._occluded(p + n * 1e-3 * (1.0 + t_best * 1e-3), L, boxes):
+                lam *= SHADOW
+                spec = 0.0
+                ident += 1 << 24
+            shade = AMBIENT + (1.0 - AMBIENT) * lam
+            if what == 1:
+                shade = 0.55 + 0.45 * lam / ti.max(L[1], 1e-6)   # the open ground keeps its colour in the sun
+            col = base * shade + spec
+            fog = 1.0 - ti.exp(-t_best * dn.norm() / fog_len)
+            col = col * (1.0 - fog) + ti.Vector(SKY_HORIZON) * fog
+        return col, t_best, ident
+
+    @ti.func
+    def _ray(self, right, up, fwd, focal, x, y):
+        """Direction through pixel coordinates (x right, y down), forward component 1."""
+        return fwd + ((x - 0.5 * self.width) / focal) * right + ((0.5 * self.height - y) / focal) * up
+
     @ti.kernel
     def _background(self, cam: ti.math.vec3, right: ti.math.vec3, up: ti.math.vec3, fwd: ti.math.vec3,
                     focal: float, boxes: ti.i32, layers: ti.i32):
-        W, H = self.width, self.height
-        L = ti.Vector(self.light)
-        sx_size, sz_size = self.size[0], self.size[2]
-        sp = self.spacing
-        fog_len = 3.0 * (self.size[0] + self.size[1] + self.size[2])
         for i, j in self.colour:
             for l in ti.static(range(N_LAYERS)):
                 if layers & (1 << l):                 # clear only the layers this frame draws
                     self.cov[l, i, j] = 0
-            sx = (j + 0.5 - 0.5 * W) / focal
-            sy = (0.5 * H - (i + 0.5)) / focal
-            d = fwd + sx * right + sy * up            # forward component 1: t is view z
-            dn = d.normalized()
-            col = self._sky(d)
-            t_best = FAR
-            n = ti.Vector([0.0, 1.0, 0.0])
-            base = ti.Vector([0.0, 0.0, 0.0])
-            what = 0                                  # 0 sky, 1 ground, 2 box, 3 sphere
-            if ti.abs(d[1]) > 1e-12:
-                tg = -cam[1] / d[1]
-                if tg > NEAR:
-                    t_best = tg
-                    what = 1
-            if boxes != 0:
-                for k in range(self.n_boxes):
-                    t, nb = self._box_hit(cam, d, self.box_lo[k], self.box_hi[k], NEAR)
-                    if t < t_best:
-                        t_best, n, what = t, nb, 2
-            for s in range(self.n_spheres):
-                t = self._sphere_hit(cam, d, self.sphere_c[s], self.sphere_rad[s], NEAR)
-                if t < t_best:
-                    t_best, what = t, 3
-                    n = ((cam + t * d) - self.sphere_c[s]) / self.sphere_rad[s]
-            if what != 0:
-                p = cam + t_best * d
-                spec = 0.0
-                if what == 1:
-                    n = ti.Vector([0.0, 1.0, 0.0]) if cam[1] >= 0.0 else ti.Vector([0.0, -1.0, 0.0])
-                    inside = 0.0 <= p[0] <= sx_size and 0.0 <= p[2] <= sz_size
-                    if inside:
-                        # grid lines every spacing, anti-aliased by the pixel's footprint on the ground
-                        px = t_best / focal / ti.max(ti.abs(dn[1]), 0.25)
-                        width = ti.max(0.5 * px, 0.03 * sp)
-                        gx = ti.abs(p[0] / sp - ti.round(p[0] / sp)) * sp
-                        gz = ti.abs(p[2] / sp - ti.round(p[2] / sp)) * sp
-                        line = ti.max(ti.max(1.0 - gx / width, 0.0), ti.max(1.0 - gz / width, 0.0))
-                        fade = ti.min(ti.max(1.0 - px / (0.35 * sp), 0.0), 1.0) * ti.min(0.03 * sp / width, 1.0)
-                        w = ti.min(line * (0.35 + 0.65 * fade), 1.0) * 0.8
-                        base = ti.Vector(GROUND) * (1.0 - w) + ti.Vector(GROUND_GRID) * w
-                    else:
-                        base = ti.Vector(GROUND_OUTSIDE)
-                elif what == 2:
-                    base = ti.Vector(BUILDING)
-                else:
-                    base = ti.Vector(MOVER)
-                    h = (L - dn).normalized()
-                    spec = ti.max(n.dot(h), 0.0) ** 40 * 0.45
-                lam = ti.max(n.dot(L), 0.0)
-                if lam > 0.0 and self._occluded(p + n * 1e-3 * (1.0 + t_best * 1e-3), L, boxes):
-                    lam *= SHADOW
-                    spec = 0.0
-                shade = AMBIENT + (1.0 - AMBIENT) * lam
-                if what == 1:
-                    shade = 0.55 + 0.45 * lam / ti.max(L[1], 1e-6)   # the open ground is its base colour
-                col = base * shade + spec
-                fog = 1.0 - ti.exp(-t_best * dn.norm() / fog_len)
-                horizon = self._sky(ti.Vector([d[0], 0.0, d[2]]))
-                col = col * (1.0 - fog) + horizon * fog
+            col, t, ident = self._shade(cam, self._ray(right, up, fwd, focal, j + 0.5, i + 0.5), focal, boxes)
             self.colour[i, j] = col
-            self.depth[i, j] = t_best
+            self.depth[i, j] = t
+            self.surface[i, j] = ident
+
+    @ti.kernel
+    def _antialias(self, cam: ti.math.vec3, right: ti.math.vec3, up: ti.math.vec3, fwd: ti.math.vec3,
+                   focal: float, boxes: ti.i32):
+        """Pixels on an edge between surfaces (silhouettes, box faces, shadow borders) get 4 rays
+        on a rotated grid instead of one; the depth stays the centre ray's."""
+        W, H = self.width, self.height
+        for i, j in self.colour:
+            me = self.surface[i, j]
+            edge = False
+            if i > 0 and self.surface[i - 1, j] != me:
+                edge = True
+            if i < H - 1 and self.surface[i + 1, j] != me:
+                edge = True
+            if j > 0 and self.surface[i, j - 1] != me:
+                edge = True
+            if j < W - 1 and self.surface[i, j + 1] != me:
+                edge = True
+            if edge:
+                acc = ti.Vector([0.0, 0.0, 0.0])
+                for k in range(4):                 # rotated grid: columns 1, 3, 0, 2 of rows 0..3
+                    ox = 0.125 + 0.25 * ((k % 2) * 2 + 1 - k // 2)
+                    oy = 0.125 + 0.25 * k
+                    c, _, _ = self._shade(cam, self._ray(right, up, fwd, focal, j + ox, i + oy), focal, boxes)
+                    acc += c
+                self.colour[i, j] = 0.25 * acc
 
     # ---------------------------------------------------------------- 2. overlays, by coverage
     @ti.func
@@ -321,7 +354,7 @@ class CanvasRenderer:
         """
         d = p - cam
         z = d.dot(fwd)
-        if z > NEAR:
+        if NEAR < z < FAR:                                # also false for NaN
             W, H = self.width, self.height
             x = 0.5 * W + focal * d.dot(right) / z
             y = 0.5 * H - focal * d.dot(up) / z
@@ -375,12 +408,14 @@ class CanvasRenderer:
             self.tile_full[a, b] = 0
 
     @ti.func
-    def _line(self, a, b, layer, hidden_layer, bias, cam, right, up, fwd, focal):
-        """Rasterise the world segment a-b (Wu-style DDA, ~1 px); pixels behind the opaque depth go to
-        `hidden_layer` (or nowhere if it is negative)."""
+    def _line(self, a, b, layer, bias, cam, right, up, fwd, focal):
+        """Rasterise the world segment a-b (Wu-style DDA, ~1 px, two pixels across weighted by distance),
+        depth tested against the background with a relative `bias`; clipped at the near plane and the
+        screen, so a segment costs at most its visible length in pixels."""
         za = (a - cam).dot(fwd)
         zb = (b - cam).dot(fwd)
-        if za > NEAR or zb > NEAR:
+        finite = ti.abs(za) < FAR and ti.abs(zb) < FAR       # false for NaN and infinities too
+        if finite and (za > NEAR or zb > NEAR):
             if za <= NEAR:                                 # clip at the near plane
                 a = a + (b - a) * ((NEAR - za) / (zb - za))
                 za = NEAR
@@ -409,7 +444,7 @@ class CanvasRenderer:
                         s0 = ti.max(s0, r)
                     else:
                         s1 = ti.min(s1, r)
-            if ok and s0 <= s1:
+            if ok and s0 <= s1 and ex * ex + ey * ey >= 0.25:     # shorter than half a pixel: nothing
                 ia, ib = 1.0 / za, 1.0 / zb
                 x0, y0 = xa + s0 * ex, ya + s0 * ey
                 x1, y1 = xa + s1 * ex, ya + s1 * ey
@@ -434,13 +469,11 @@ class CanvasRenderer:
                         if 0 <= px < W and 0 <= py < H:
                             if z <= self.depth[py, px] * (1.0 + bias):
                                 self._plot(layer, px, py, w)
-                            elif hidden_layer >= 0:
-                                self._plot(hidden_layer, px, py, w)
 
     @ti.kernel
     def _wire(self, cam: ti.math.vec3, right: ti.math.vec3, up: ti.math.vec3, fwd: ti.math.vec3, focal: float):
         for e in range(12):
-            self._line(self.edges[e, 0], self.edges[e, 1], WIRE, WIRE_HIDDEN, 0.01, cam, right, up, fwd, focal)
+            self._line(self.edges[e, 0], self.edges[e, 1], WIRE, 0.01, cam, right, up, fwd, focal)
 
     @ti.kernel
     def _air(self, cam: ti.math.vec3, right: ti.math.vec3, up: ti.math.vec3, fwd: ti.math.vec3, focal: float,
@@ -467,43 +500,43 @@ class CanvasRenderer:
         for q in range(self.n_snow):
             p = ti.cast(self.snow_pos[q], float)
             v = ti.cast(self.snow_vel[q], float)
-            self._line(p, p + v * scale, VECTOR, -1, 0.005, cam, right, up, fwd, focal)
+            self._line(p, p + v * scale, VECTOR, 0.005, cam, right, up, fwd, focal)
 
     # ---------------------------------------------------------------- 3. composite
     @ti.kernel
-    def _composite(self, out: ti.types.ndarray(dtype=ti.u8, ndim=3), layers: ti.i32):
+    def _composite(self, out: ti.types.ndarray(dtype=ti.types.vector(3, ti.u8), ndim=2), layers: ti.i32):
         for i, j in self.colour:
             c = self.colour[i, j]
             for l in ti.static(range(N_LAYERS)):
                 if layers & (1 << l):
                     a = self.cov[l, i, j] * (LAYER_ALPHA[l] / FULL)
                     c = c * (1.0 - a) + ti.Vector(LAYER_COLOUR[l]) * a
-            for ch in ti.static(range(3)):
-                v = c[ch]
-                if not (v >= 0.0):          # NaN or negative
-                    v = 0.0
-                out[i, j, ch] = ti.cast(ti.min(v, 1.0) * 255.0 + 0.5, ti.u8)
+            c = ti.min(ti.max(c, 0.0), 1.0)          # (max, min of NaN give 0 or 1 here, never NaN)
+            out[i, j] = ti.cast(c * 255.0 + 0.5, ti.u8)
 
     # ---------------------------------------------------------------- the frame
     def render(self, camera, options: RenderOptions = RenderOptions()) -> np.ndarray:
         """The frame as a (height, width, 3) uint8 array, row 0 at the top."""
-        r, u, f = camera.basis()
+        with np.errstate(invalid="ignore", divide="ignore"):
+            r, u, f = camera.basis()
         pos = np.asarray(camera.position, float)
-        if not (np.all(np.isfinite(pos)) and np.all(np.isfinite(r)) and np.all(np.isfinite(u))):
-            raise ValueError("camera position and lookat must be finite and distinct")
+        if not all(np.all(np.isfinite(v)) for v in (pos, r, u, f)):
+            raise ValueError("degenerate camera: position and lookat must be finite and distinct, "
+                             "and the view must not point along the up vector")
         focal = float(camera.focal(self.height))
         view = (ti.Vector(list(pos)), ti.Vector(list(r)), ti.Vector(list(u)), ti.Vector(list(f)), focal)
         boxes = int(bool(options.show_buildings))
         air = bool(options.show_air) and self.n_air > 0
         snow = self.n_snow > 0
         vectors = snow and bool(options.show_vectors)
-        layers = (1 << WIRE) | (1 << WIRE_HIDDEN)
+        layers = 1 << WIRE
         layers |= ((1 << AIR_FREE) | (1 << AIR_FIXED)) if air else 0
         layers |= (1 << SNOW) if snow else 0
         layers |= (1 << VECTOR) if vectors else 0
         if self.n_spheres:
             self._place_spheres()
         self._background(*view, boxes, layers)
+        self._antialias(*view, boxes)
         self._tiles()
         self._wire(*view)
         if air:

@@ -22,6 +22,13 @@ def cli(*args, env=None, timeout=900):
                           capture_output=True, text=True, timeout=timeout)
 
 
+def mp4_frames(path):
+    import imageio_ffmpeg
+    gen = imageio_ffmpeg.read_frames(str(path))
+    w, h = next(gen)["size"]
+    return [np.frombuffer(f, np.uint8).reshape(h, w, 3) for f in gen]
+
+
 def not_blank(img):
     img = np.asarray(img)[..., :3].astype(float)
     return img.std() > 8 and img.mean() > 20
@@ -101,7 +108,7 @@ def test_video_has_n_frames(tmp_path, renderer, ext):
     r = cli("render", "scenes/mover.yaml", "--frames", 12, "--every", 3, "--video", video, "--out", png,
             "--renderer", renderer, "--size", "160x96")
     assert r.returncode == 0, r.stderr[-2000:]
-    frames = imageio.mimread(video) if ext == "gif" else list(imageio.get_reader(video))
+    frames = imageio.mimread(video) if ext == "gif" else mp4_frames(video)
     assert len(frames) == 4
     assert all(not_blank(f) for f in frames)
     assert not_blank(imageio.imread(png))

@@ -1,0 +1,235 @@
+"""The offscreen canvas: it draws what is there, where the camera says, the same way every time."""
+import pathlib
+import tempfile
+
+import imageio.v2 as imageio
+import numpy as np
+import pytest
+
+from conftest import ROOT
+from taichi_snow import Scene, Simulation
+from taichi_snow.camera import Camera
+from taichi_snow.canvas import CanvasRenderer, RenderOptions
+
+W, H = 320, 180
+OUT = pathlib.Path(tempfile.gettempdir())
+
+
+def load(name):
+    return Scene.load(ROOT / "scenes" / f"{name}.yaml")
+
+
+@pytest.fixture(scope="module")
+def building():
+    scene = load("building")
+    sim = Simulation(scene)
+    sim.step(48)
+    return scene, sim, CanvasRenderer(sim, W, H), Camera.for_scene(scene)
+
+
+@pytest.fixture(scope="module")
+def mover():
+    scene = load("mover")
+    sim = Simulation(scene)
+    sim.step(30)
+    return scene, sim, CanvasRenderer(sim, W, H), Camera.for_scene(scene)
+
+
+@pytest.fixture(scope="module")
+def still():
+    """Two flakes and no air, placed by hand with restore()."""
+    scene = Scene.from_dict({"name": "still", "air": {"model": "none"}, "snow": {"count": 2}})
+    sim = Simulation(scene)
+    return scene, sim, CanvasRenderer(sim, W, H), Camera.for_scene(scene)
+
+
+def place(sim, pos, vel=None):
+    snap = sim.snapshot()
+    snap["snow_pos"] = np.asarray(pos, float)
+    snap["snow_vel"] = np.zeros_like(snap["snow_pos"]) if vel is None else np.asarray(vel, float)
+    sim.restore(snap)
+
+
+def white(img):
+    return np.all(img > 220, axis=-1)
+
+
+def red(img):
+    r, g, b = (img[..., k].astype(int) for k in range(3))
+    return (r > 180) & (g < 80) & (b < 80)
+
+
+def brick(px):
+    r, g, b = (int(v) for v in px)
+    return r > g + 25 and r > b + 35 and r > 60
+
+
+def orange(px):
+    r, g, b = (int(v) for v in px)
+    return r > 120 and b < 0.6 * r and 0.3 * r < g < 0.85 * r
+
+
+def pixel(camera, point, w=W, h=H):
+    x, y, z = camera.project(np.asarray(point, float)[None], w, h)
+    assert z[0] > 0
+    col, row = int(np.floor(x[0])), int(np.floor(y[0]))
+    assert 0 <= col < w and 0 <= row < h
+    return row, col
+
+
+def window_share(img, row, col, test, half=3):
+    """Share of the pixels around (row, col) that pass `test` (snowflakes may cover a few)."""
+    win = img[max(row - half, 0): row + half + 1, max(col - half, 0): col + half + 1].reshape(-1, 3)
+    return np.mean([test(p) for p in win])
+
+
+def test_frame_shape_and_content(building):
+    _, _, canvas, camera = building
+    img = canvas.render(camera)
+    assert img.shape == (H, W, 3) and img.dtype == np.uint8
+    assert img.std() > 20                              # not uniform
+    assert img.mean() > 40                             # not black
+    assert white(img).sum() > 50                       # the snow shows
+    top, bottom = img[:3].reshape(-1, 3).mean(0), img[-3:].reshape(-1, 3).mean(0)
+    assert top[2] > top[0] + 10                        # row 0 is the top: blue-grey sky
+    assert not np.allclose(top, bottom, atol=10)       # ground and sky differ
+
+
+def test_building_drawn_where_projected(building):
+    scene, _, canvas, camera = building
+    box = scene.buildings[0].box
+    centre = 0.5 * (box.min + box.max)
+    front = centre.copy()
+    front[0] = box.max[0]                              # the +x face, which the default camera sees
+    img = canvas.render(camera)
+    for point in (centre, front):
+        row, col = pixel(camera, point)
+        assert window_share(img, row, col, brick) > 0.6
+    hidden = canvas.render(camera, RenderOptions(show_buildings=False))
+    row, col = pixel(camera, front)
+    assert window_share(hidden, row, col, brick) < 0.2
+    # nowhere else is brick: sky, ground and snow are told apart from it
+    box_px = np.array([[brick(p) for p in r] for r in img[::4, ::4]])
+    assert 0.005 < box_px.mean() < 0.2
+
+
+def test_flake_lands_on_its_projected_pixel(still):
+    scene, sim, canvas, camera = still
+    p = 0.5 * scene.domain.size
+    place(sim, [p, camera.position - camera.basis()[2]])       # the second one behind the camera
+    img = canvas.render(camera, RenderOptions(snow_size=0.5))
+    row, col = pixel(camera, p)
+    assert white(img[row:row + 1, col:col + 1]).all()
+    assert white(img).sum() < 40                       # one flake: a few pixels, not more
+
+
+def test_rendering_is_deterministic(building):
+    _, sim, canvas, camera = building
+    opts = RenderOptions(show_air=True, show_vectors=True)
+    a = canvas.render(camera, opts)
+    b = canvas.render(camera, opts)
+    assert np.array_equal(a, b)
+    c = CanvasRenderer(sim, W, H).render(camera, opts)
+    assert np.array_equal(a, c)
+    snap = sim.snapshot()
+    plain = canvas.render(camera)
+    sim.step(3)
+    assert not np.array_equal(plain, canvas.render(camera))
+    sim.restore(snap)
+    assert np.array_equal(plain, canvas.render(camera))
+    assert np.array_equal(a, canvas.render(camera, opts))
+
+
+def test_air_and_vectors_options(building):
+    _, _, canvas, camera = building
+    plain = canvas.render(camera)
+    air = canvas.render(camera, RenderOptions(show_air=True))
+    assert red(plain).sum() == 0
+    assert red(air).sum() > 100
+    vectors = canvas.render(camera, RenderOptions(show_vectors=True))
+    assert not np.array_equal(plain, vectors)
+    longer = canvas.render(camera, RenderOptions(show_vectors=True, vector_scale=2.0))
+    assert np.abs(longer.astype(int) - plain).sum() > np.abs(vectors.astype(int) - plain).sum()
+    big = canvas.render(camera, RenderOptions(snow_size=0.8))
+    assert white(big).sum() > white(plain).sum()
+
+
+def test_mover_sphere_drawn(mover):
+    _, sim, canvas, camera = mover
+    img = canvas.render(camera, RenderOptions(snow_size=0.05))   # small flakes hide less of it
+    snap = sim.snapshot()
+    centre = snap["air_pos"][snap["air_kind"] == 3]
+    assert len(centre) == 1
+    row, col = pixel(camera, centre[0])
+    assert window_share(img, row, col, orange) > 0.6
+
+
+def test_big_mover_one_sphere_per_mover():
+    """A mover with a radius fills a sphere with many particles: one sphere at its path point."""
+    scene = Scene.from_dict({"name": "big_mover", "snow": {"count": 200},
+                             "movers": [{"path": [[0, 12, 26], [52, 12, 26]], "speed": 8.0, "radius": 8.0}]})
+    sim = Simulation(scene)
+    assert int(np.sum(sim.layout.air_kind == 3)) > 8       # not stepped: the movers sit at their start
+    canvas = CanvasRenderer(sim, W, H)
+    assert canvas.n_spheres == 1
+    camera = Camera.for_scene(scene)
+    img = canvas.render(camera, RenderOptions(snow_size=0.05))
+    snap = sim.snapshot()
+    centre = snap["air_pos"][(snap["air_kind"] == 3)][np.all(sim.layout.mover_offset[sim.layout.air_kind == 3] == 0, 1)]
+    row, col = pixel(camera, centre[0])
+    assert window_share(img, row, col, orange) > 0.6
+
+
+@pytest.mark.parametrize("position, lookat", [
+    ((26.0, 12.0, 26.0), (60.0, 12.0, 26.0)),          # inside the domain, looking out
+    ((26.0, 10.0, 26.0), (26.0, 10.0, 0.0)),           # inside the building
+    ((26.0, 12.0, 80.0), (26.0, 60.0, 26.0)),          # looking up, no ground
+    ((26.0, -5.0, 80.0), (26.0, 12.0, 26.0)),          # below the ground
+])
+def test_odd_cameras_give_finite_frames(building, position, lookat):
+    _, _, canvas, _ = building
+    cam = Camera(np.array(position), np.array(lookat), 60.0)
+    img = canvas.render(cam, RenderOptions(show_air=True, show_vectors=True))
+    assert img.shape == (H, W, 3) and img.std() > 1
+
+
+def test_degenerate_camera_is_refused(building):
+    _, _, canvas, _ = building
+    with pytest.raises(ValueError, match="degenerate camera"):
+        canvas.render(Camera(np.array([26.0, 40.0, 26.0]), np.array([26.0, 0.0, 26.0])))   # straight down
+
+
+def test_flake_at_the_lens_is_drawn_capped(still):
+    _, sim, canvas, camera = still
+    f = camera.basis()[2]
+    place(sim, [camera.position + 0.2 * f, camera.position - 1.0 * f])     # in front, behind
+    img = canvas.render(camera, RenderOptions(show_vectors=True))
+    row, col = H // 2, W // 2
+    assert white(img[row - 2:row + 3, col - 2:col + 3]).all()
+    assert white(img).mean() < 0.5
+
+
+def test_nan_flake_draws_nothing(still):
+    _, sim, canvas, camera = still
+    behind = camera.position - camera.basis()[2]
+    opts = RenderOptions(show_vectors=True)
+    place(sim, [behind, behind])
+    empty = canvas.render(camera, opts)
+    place(sim, [[np.nan, 1.0, 1.0], behind], [[1.0, 0.0, 0.0], [np.inf, 0.0, 0.0]])
+    assert np.array_equal(canvas.render(camera, opts), empty)
+
+
+def test_save_full_size_frames(building, mover):
+    """Headless screenshots at 1280x720, written for a person to look at (not compared)."""
+    sealed = load("sealed")
+    jobs = (("building", building[1], building[0], 240, RenderOptions()),
+            ("sealed", Simulation(sealed), sealed, 240, RenderOptions(show_vectors=True)),
+            ("mover", mover[1], mover[0], 120, RenderOptions(show_vectors=True)))
+    for name, sim, scene, steps, opts in jobs:
+        snap = sim.snapshot()
+        sim.step(steps - sim.steps_done)
+        img = CanvasRenderer(sim).render(Camera.for_scene(scene), opts)
+        sim.restore(snap)                              # the module's fixtures keep their state
+        assert img.shape == (720, 1280, 3)
+        assert white(img).sum() > 500 and img.std() > 20
+        imageio.imwrite(OUT / f"canvas_{name}.png", img)

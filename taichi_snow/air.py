@@ -40,7 +40,9 @@ class Air:
             fill(self.pos, layout.air_pos)
             fill(self.kind, layout.air_kind)
             fill(self.mask, layout.wind_mask)
-        self.grid = Grid(self.pos, self.count, self.size, max(self.re, cell_min), periodic)
+        self.grid = Grid(self.pos, self.count, self.size, self.re, periodic)       # repulsion, at r*
+        # The snow's neighbours, at r^{n+1}: cells of the snow's reach give ~27 candidates, not ~216.
+        self.fine = Grid(self.pos, self.count, self.size, cell_min, periodic)
 
     @ti.func
     def confine(self, i, p):

@@ -79,29 +79,47 @@ class Grid:
             self.cell_count[c] += 1
 
     @ti.func
+    def _visit(self, i, p, r2max, first, last, task: ti.template(), acc: ti.template()):
+        """Visit the particles of the cells first..last (contiguous in memory)."""
+        for k in range(self.cell_start[first], self.cell_start[last + 1]):
+            j = self.ids[k]
+            d = self.min_image(self.pos[j] - p)
+            r2 = d.dot(d)
+            if r2 <= r2max:
+                task(i, j, d, ti.sqrt(r2), acc)
+
+    @ti.func
     def for_each_neighbor(self, i, p, radius, task: ti.template(), acc: ti.template()):
         """Call task(i, j, d, r, acc) for every binned j with |d| = r <= radius, d = pos[j] - p.
 
         d is the minimum-image displacement. The caller excludes j == i where it must.
+        The 3x3 columns of cells are visited in a runtime loop (unrolling 27 cells made each
+        kernel take ~5 s to compile); the 3 cells along z are contiguous, so one column is one
+        range of ids (two where it wraps across a periodic face).
         """
         base = self.cell_coord(p)
         r2max = radius * radius
-        for o in range(27):  # a runtime loop: unrolling 27 cells made each kernel take ~5 s to compile
-            off = ti.Vector([o // 9 - 1, (o // 3) % 3 - 1, o % 3 - 1])
-            c = base + off
+        nz = self.dims[2]
+        for o in range(9):
+            c = base + ti.Vector([o // 3 - 1, o % 3 - 1, 0])
             valid = True
-            for a in ti.static(range(3)):
+            for a in ti.static(range(2)):
                 if ti.static(self.periodic[a]):
                     if ti.static(self.dims[a] == 1):
-                        valid = valid and off[a] == 0
+                        valid = valid and c[a] == base[a]
                     c[a] = (c[a] + self.dims[a]) % self.dims[a]
                 elif c[a] < 0 or c[a] >= self.dims[a]:
                     valid = False
             if valid:
-                cid = self.linear(c)
-                for k in range(self.cell_start[cid], self.cell_start[cid + 1]):
-                    j = self.ids[k]
-                    d = self.min_image(self.pos[j] - p)
-                    r2 = d.dot(d)
-                    if r2 <= r2max:
-                        task(i, j, d, ti.sqrt(r2), acc)
+                row = (c[0] * self.dims[1] + c[1]) * nz
+                z0, z1 = base[2] - 1, base[2] + 1
+                if ti.static(not self.periodic[2] or self.dims[2] == 1):
+                    self._visit(i, p, r2max, row + ti.max(z0, 0), row + ti.min(z1, nz - 1), task, acc)
+                else:
+                    if z0 < 0:
+                        self._visit(i, p, r2max, row + nz - 1, row + nz - 1, task, acc)
+                        z0 = 0
+                    if z1 >= nz:
+                        self._visit(i, p, r2max, row, row, task, acc)
+                        z1 = nz - 1
+                    self._visit(i, p, r2max, row + z0, row + z1, task, acc)

@@ -152,6 +152,27 @@ def cmd_run(args) -> int:
     return 0
 
 
+def cmd_bench(args) -> int:
+    if args.which == "trade":
+        from .bench import trade
+        _, table = trade.run(json_path=args.json, plot_path=args.plot, md_path=args.md, seconds=args.seconds,
+                             say=lambda m: print(m, file=sys.stderr))
+        print(table)
+    elif args.which == "features":
+        from .bench import features
+        _, table = features.run(json_path=args.json, md_path=args.md, say=lambda m: print(m, file=sys.stderr))
+        print(table)
+    elif args.which == "stability":
+        from .bench import stability
+        stability.run(json_path=args.json, plot_path=args.plot, say=lambda m: print(m, file=sys.stderr))
+    else:
+        from .bench import speed
+        _, table = speed.run(json_path=args.json, plot_path=args.plot, md_path=args.md, quick=args.quick,
+                             say=lambda m: print(m, file=sys.stderr))
+        print(table)
+    return 0
+
+
 HEADLESS_FRAMES = 480   # 20 s of snow at the seed's 24 steps/s: long enough for each scene's effect
 
 
@@ -201,6 +222,14 @@ def build_parser() -> argparse.ArgumentParser:
     c.add_argument("--renderer", choices=["auto", "ggui", "canvas"], default="auto")
     view_flags(c)
     c.set_defaults(func=cmd_screenshots)
+    b = sub.add_parser("bench", help="benchmarks: trade (speed/accuracy), stability (map), speed")
+    b.add_argument("which", choices=["trade", "stability", "features", "speed"])
+    b.add_argument("--json", help="write the results as JSON")
+    b.add_argument("--plot", help="write the plot as PNG")
+    b.add_argument("--md", help="write the table as Markdown")
+    b.add_argument("--seconds", type=float, default=20.0, help="trade: simulated seconds sampled per scene")
+    b.add_argument("--quick", action="store_true", help="speed: smaller sizes only")
+    b.set_defaults(func=cmd_bench)
     return p
 
 

@@ -52,24 +52,43 @@ class Simulation:
         self.watchdog_every = int(watchdog_every)
         self.watchdog = Watchdog(self) if self.watchdog_every > 0 else None
         self._wall = []       # seconds per step() call, with the step count
+        self.profile = None   # set to {} to collect seconds per phase
 
     # -- the time step ------------------------------------------------------------------------
+    def _mark(self, phase):
+        """With profiling on (a dict in self.profile), charge the time since the last mark to phase."""
+        if self.profile is not None:
+            ti.sync()
+            now = time.perf_counter()
+            self.profile[phase] = self.profile.get(phase, 0.0) + now - self._last_mark
+            self._last_mark = now
+
     def _substep(self, dt):
         air, snow = self.air, self.snow
+        if self.profile is not None:
+            ti.sync()
+            self._last_mark = time.perf_counter()
         if air is not None:
             air.forcing(self.t, dt)                     # 1. (2.6), (2.7)
             if self.movers is not None:
                 self.movers.place(air.pos, air.vel, self.t + dt)
+            self._mark("air")
             air.grid.build()                             # 2. (2.8)-(2.10) on r*
+            self._mark("binning")
             air.repulsion(dt)
             air.correct(dt)
-            air.grid.build()                             # bins of r^{n+1} for the snow
+            self._mark("air")
+            if snow.count:
+                air.fine.build()                         # bins of r^{n+1} for the snow
+                self._mark("binning")
             if snow.reacts:
                 snow.grid.build()                        # 4. (2.13) from u^n, r^n of the snow
+                self._mark("binning")
                 snow.reaction(dt)
+                self._mark("reaction")
         if snow.count:
-            vy0 = float(snow.respawn_velocity()[1])
-            snow.advance(self.substeps_taken + self._sub, dt, vy0)   # 3. (2.11), (2.12)
+            snow.advance(self.substeps_taken + self._sub, dt)   # 3. (2.11), (2.12)
+            self._mark("snow")
         self.t += dt
 
     def substeps_for_step(self) -> int:

@@ -93,14 +93,17 @@ class Snow:
         return hit
 
     @ti.kernel
-    def advance(self, step: int, dt: float, vy0: float):
+    def advance(self, step: int, dt: float):
         """(2.11) u += dt (sum_j -b (u - u_j) w2 + g), (2.12) r += u dt; then collide/respawn."""
         g = ti.Vector([0.0, -GRAVITY, 0.0])
+        vy0 = 0.0                               # a new flake starts at its still-air fall speed
+        if self.b[None] > 0:
+            vy0 = -GRAVITY / (self.b[None] * self.sigma)
         for i in range(self.count):
             p, u = self.pos[i], self.vel[i]
             acc = ti.Vector([0.0, 0.0, 0.0, 0.0, 0.0])
             if ti.static(self.has_air):
-                self.air.grid.for_each_neighbor(i, p, self.query, self.drag_pair, acc)
+                self.air.fine.for_each_neighbor(i, p, self.query, self.drag_pair, acc)
             else:  # the conventional foil: drag against seeded random jitter, mean density
                 jit = (uniform3(i, step, 0, self.seed) * 2.0 - 1.0) * self.jitter
                 acc = ti.Vector([jit[0] * self.sigma, jit[1] * self.sigma, jit[2] * self.sigma, self.sigma, 0.0])

@@ -1,0 +1,1 @@
+"""Benchmarks: the speed/accuracy trade, the stability map, and raw speed."""

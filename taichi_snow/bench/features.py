@@ -1,0 +1,56 @@
+"""`taichi-snow bench features`: what each optional feature costs, on against off.
+
+The base is the calm lattice (no wind, no reaction, no solids); each row adds one feature.
+A feature that is off is compiled out, so the base pays nothing for it.
+"""
+import json
+from pathlib import Path
+
+from ..scene import Scene
+from ..simulation import Simulation
+from .timing import machine, time_steps
+
+BASE = {"name": "base", "seed": 1, "snow": {"reaction": 0.0}}
+VARIANTS = [
+    ("base (nothing optional)", {}),
+    ("+ reaction", {"snow": {"reaction": 0.05}}),
+    ("+ building", {"buildings": [{"box": {"min": [24, 0, 16], "max": [28, 20, 36]}}]}),
+    ("+ mover", {"movers": [{"path": [[0, 12, 8], [52, 12, 8]], "speed": 8.0}]}),
+    ("+ global wind", {"wind": [{"type": "global", "velocity": [-4, 0, 0], "relax": 1.0, "fraction": 0.2}]}),
+    ("+ local wind", {"wind": [{"type": "local", "box": {"min": [16, 4, 16], "max": [36, 20, 36]},
+                                "velocity": [0, 0, 6], "relax": 4.0}]}),
+    ("+ local wind with gusts", {"wind": [{"type": "local", "box": {"min": [16, 4, 16], "max": [36, 20, 36]},
+                                           "velocity": [0, 0, 6], "relax": 4.0,
+                                           "gust": {"period": 6.0, "amplitude": 0.3}}]}),
+    ("+ viscosity", {"air": {"viscosity": 1.0}}),
+    ("+ walls", {"domain": {"sides": "walls"}}),
+    ("everything", {"snow": {"reaction": 0.05}, "air": {"viscosity": 1.0},
+                    "buildings": [{"box": {"min": [24, 0, 16], "max": [28, 20, 36]}}],
+                    "movers": [{"path": [[0, 12, 8], [52, 12, 8]], "speed": 8.0}],
+                    "wind": [{"type": "global", "velocity": [-4, 0, 0], "relax": 1.0, "fraction": 0.2},
+                             {"type": "local", "box": {"min": [16, 4, 16], "max": [36, 20, 36]},
+                              "velocity": [0, 0, 6], "relax": 4.0, "gust": {"period": 6.0, "amplitude": 0.3}}]}),
+]
+
+
+def run(json_path=None, md_path=None, say=print):
+    rows = []
+    for name, extra in VARIANTS:
+        d = {**BASE, **{k: ({**BASE.get(k, {}), **v} if isinstance(v, dict) else v) for k, v in extra.items()}}
+        sim = Simulation(Scene.from_dict(d))
+        sim.step(48)
+        compile_s, ms, runs = time_steps(sim, steps=40, repeats=7)
+        rows.append({"variant": name, "ms_per_step": ms, "runs": runs, "features": sim.features})
+        say(f"features: {name}: {ms:.3f} ms/step")
+    base = rows[0]["ms_per_step"]
+    lines = [f"Machine: {machine()}", "", "| variant | ms/step (median of 7) | vs base | compiled in |",
+             "|---|---|---|---|"]
+    for r in rows:
+        lines.append(f"| {r['variant']} | {r['ms_per_step']:.3f} | {r['ms_per_step'] / base:.2f}x | "
+                     f"{', '.join(r['features'])} |")
+    table = "\n".join(lines) + "\n"
+    if json_path:
+        Path(json_path).write_text(json.dumps({"machine": machine(), "rows": rows}, indent=1))
+    if md_path:
+        Path(md_path).write_text(table)
+    return rows, table

@@ -1,0 +1,191 @@
+"""`taichi-snow bench speed`: phases, sizes, scaling, peers, memory and rendering, in one process.
+
+Every number is a median of at least 5 repeats after warm-up; compilation is reported apart.
+"""
+import json
+import resource
+import statistics
+import time
+from pathlib import Path
+
+import numpy as np
+import taichi as ti
+
+from .. import reference
+from ..camera import Camera
+from ..scene import Scene
+from ..simulation import Simulation
+from ..weights import w1
+from .timing import machine, time_steps
+
+SCENES = Path(__file__).resolve().parents[2] / "scenes"
+
+
+def sized(cells, snow):
+    base = Scene.load(SCENES / "building.yaml")
+    d = base.domain
+    f = np.array(cells) / np.array(d.cells)
+    box = base.buildings[0].box
+    lo, hi = box.min * [f[0], 1, f[2]], box.max * [f[0], 1, f[2]]
+    sc = base.replace(**{"domain.cells": tuple(cells), "snow.count": int(snow)})
+    sc.buildings[0].box.min, sc.buildings[0].box.max = lo, hi      # the block keeps its place in the domain
+    return sc
+
+
+def rss_mb():
+    return resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0
+
+
+@ti.data_oriented
+class BruteForce:
+    """The O(N^2) repulsion pass (2.8) with no grid: the peer the binning beats."""
+
+    def __init__(self, sim):
+        self.air = sim.air
+
+    @ti.kernel
+    def repulsion(self, dt: float):
+        a = self.air
+        for i in range(a.n_free):
+            acc = ti.Vector([0.0, 0.0, 0.0])
+            for j in range(a.count):
+                if j != i:
+                    d = a.grid.min_image(a.pos[j] - a.pos[i])
+                    r = d.norm()
+                    if r <= a.re:
+                        acc += -a.alpha[None] * d * w1(r, a.re)
+            a.du[i] = dt * acc
+
+
+def median_ms(fn, repeats=5):
+    fn()
+    ti.sync()
+    runs = []
+    for _ in range(repeats):
+        t0 = time.perf_counter()
+        fn()
+        ti.sync()
+        runs.append(1000 * (time.perf_counter() - t0))
+    return statistics.median(runs)
+
+
+def phases(sim, steps=10, repeats=5):
+    out = []
+    for _ in range(repeats):
+        sim.profile = {}
+        sim.step(steps)
+        out.append({k: 1000 * v / steps for k, v in sim.profile.items()})
+    sim.profile = None
+    return {k: statistics.median(o.get(k, 0.0) for o in out) for k in out[0]}
+
+
+def run(json_path=None, plot_path=None, md_path=None, quick=False, say=print):
+    sizes = [("paper", (13, 8, 13), 1000), ("32x16x32 + 100k", (32, 16, 32), 100_000)]
+    if not quick:
+        sizes += [("64x32x64 + 100k", (64, 32, 64), 100_000), ("64x32x64 + 300k", (64, 32, 64), 300_000),
+                  ("64x32x64 + 1M", (64, 32, 64), 1_000_000)]
+    rows = []
+    for name, cells, snow in sizes:
+        sim = Simulation(sized(cells, snow))
+        steps = 200 if snow <= 1000 else (20 if snow <= 100_000 else 8)
+        compile_s, ms, runs = time_steps(sim, steps=steps, repeats=5)
+        ph = phases(sim, steps=max(2, steps // 4))
+        row = {"size": name, "air": int(len(sim.layout.air_pos)), "snow": snow, "ms_per_step": ms,
+               "steps_per_s": 1000 / ms, "compile_s": compile_s, "phases_ms": ph, "peak_rss_mb": rss_mb()}
+        say(f"speed: {name}: {ms:.2f} ms/step ({1000 / ms:.0f} steps/s), phases "
+            + ", ".join(f"{k} {v:.2f}" for k, v in ph.items()))
+        rows.append(row)
+    # scaling: cost per flake from 10k to 1M over the 131k-air (or, quick, 16k-air) lattice
+    cells = (32, 16, 32) if quick else (64, 32, 64)
+    counts = [10_000, 30_000, 100_000] if quick else [10_000, 30_000, 100_000, 300_000, 1_000_000]
+    scaling, rss = [], []
+    for n in counts:
+        sim = Simulation(sized(cells, n))
+        sim.step(2)
+        ph = phases(sim, steps=4)
+        per = 1e6 * ph.get("snow", 0.0) / n          # ns per flake in the snow phase
+        scaling.append({"snow": n, "snow_phase_ms": ph.get("snow", 0.0), "ns_per_flake": per,
+                        "reaction_ms": ph.get("reaction", 0.0)})
+        rss.append(rss_mb())
+        say(f"scaling: {n} flakes: snow phase {ph.get('snow', 0.0):.2f} ms = {per:.1f} ns/flake")
+    bytes_per_flake = (rss[-1] - rss[0]) * 2 ** 20 / (counts[-1] - counts[0])
+    # peers at 131k air + 100k snow (16k air in quick mode)
+    sim = Simulation(sized(cells, 100_000))
+    sim.step(2)
+    ours = median_ms(lambda: sim.step(1))
+    snap = sim.snapshot()
+    numpy_ms = median_ms(lambda: reference.paper_step(sim.scene, sim.layout, snap, sim.t), repeats=5)
+    peers = {"size": f"{cells} air + 100k snow", "taichi_ms": ours, "numpy_scipy_ms": numpy_ms,
+             "speedup_vs_numpy": numpy_ms / ours}
+    say(f"peers: taichi {ours:.1f} ms, numpy/scipy {numpy_ms:.1f} ms ({numpy_ms / ours:.0f}x)")
+    brute = []
+    for c in [(13, 8, 13), (20, 12, 20), (26, 16, 26)]:
+        s2 = Simulation(sized(c, 1000))
+        s2.step(2)
+        bf = BruteForce(s2)
+        grid_ms = median_ms(lambda: (s2.air.grid.build(), s2.air.repulsion(s2.dt)))
+        bf_ms = median_ms(lambda: bf.repulsion(s2.dt))
+        brute.append({"air": int(len(s2.layout.air_pos)), "grid_ms": grid_ms, "brute_ms": bf_ms})
+        say(f"brute force: {len(s2.layout.air_pos)} air: grid {grid_ms:.2f} ms vs O(N^2) {bf_ms:.2f} ms")
+    # rendering: a headless canvas frame at 1280x720
+    from ..canvas import CanvasRenderer, RenderOptions
+    render = []
+    for n in (100_000, 1_000_000) if not quick else (100_000,):
+        s3 = Simulation(sized(cells, n))
+        s3.step(2)
+        cr = CanvasRenderer(s3, 1280, 720)
+        cam = Camera.for_scene(s3.scene)
+        cam.position = np.asarray(s3.scene.domain.size) * [1.5, 1.2, 2.1]
+        cam.lookat = np.asarray(s3.scene.domain.size) * [0.5, 0.35, 0.5]
+        ms = median_ms(lambda: cr.render(cam, RenderOptions()))
+        render.append({"snow": n, "canvas_ms": ms})
+        say(f"render: canvas 1280x720, {n} flakes: {ms:.1f} ms")
+    out = {"machine": machine(), "arch": sim.arch, "sizes": rows, "scaling": scaling,
+           "bytes_per_flake_rss": bytes_per_flake, "peers": peers, "brute_force": brute, "render": render}
+    if json_path:
+        Path(json_path).parent.mkdir(parents=True, exist_ok=True)
+        Path(json_path).write_text(json.dumps(out, indent=1))
+    table = markdown(out)
+    if md_path:
+        Path(md_path).write_text(table)
+    if plot_path:
+        plot(out, plot_path)
+    return out, table
+
+
+def markdown(out):
+    L = [f"Machine: {out['machine']}, Taichi arch {out['arch']}", "",
+         "| size | air | snow | ms/step | steps/s | compile s | binning | air | reaction | snow | peak RSS MB |",
+         "|---|---|---|---|---|---|---|---|---|---|---|"]
+    for r in out["sizes"]:
+        p = r["phases_ms"]
+        L.append(f"| {r['size']} | {r['air']} | {r['snow']} | {r['ms_per_step']:.2f} | {r['steps_per_s']:.0f} | "
+                 f"{r['compile_s']:.1f} | {p.get('binning', 0):.2f} | {p.get('air', 0):.2f} | "
+                 f"{p.get('reaction', 0):.2f} | {p.get('snow', 0):.2f} | {r['peak_rss_mb']:.0f} |")
+    L += ["", "| flakes | snow phase ms | ns/flake |", "|---|---|---|"]
+    L += [f"| {s['snow']} | {s['snow_phase_ms']:.2f} | {s['ns_per_flake']:.1f} |" for s in out["scaling"]]
+    p = out["peers"]
+    L += ["", f"Peers at {p['size']}: Taichi {p['taichi_ms']:.1f} ms/step, NumPy+SciPy reference "
+          f"{p['numpy_scipy_ms']:.0f} ms/step: {p['speedup_vs_numpy']:.0f}x.", "",
+          "| air particles | grid repulsion ms | O(N^2) repulsion ms |", "|---|---|---|"]
+    L += [f"| {b['air']} | {b['grid_ms']:.2f} | {b['brute_ms']:.2f} |" for b in out["brute_force"]]
+    L += ["", f"Memory: {out['bytes_per_flake_rss']:.0f} bytes per extra flake (peak RSS growth)."]
+    L += [f"Canvas 1280x720, {r['snow']} flakes: {r['canvas_ms']:.1f} ms" for r in out["render"]]
+    return "\n".join(L) + "\n"
+
+
+def plot(out, path):
+    import matplotlib
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    s = out["scaling"]
+    fig, ax = plt.subplots(figsize=(6, 4))
+    ax.plot([x["snow"] for x in s], [x["ns_per_flake"] for x in s], "o-")
+    ax.set_xscale("log")
+    ax.set_xlabel("snowflakes")
+    ax.set_ylabel("snow phase, ns per flake per step")
+    ax.set_ylim(bottom=0)
+    ax.set_title(f"cost per flake - {out['machine']}", fontsize=8)
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)

@@ -1,0 +1,36 @@
+"""Timing done the same way everywhere: compile apart, warm-up, median of repeats, one process."""
+import platform
+import statistics
+import time
+
+import taichi as ti
+
+
+def machine() -> str:
+    cpu = platform.processor() or platform.machine()
+    try:
+        with open("/proc/cpuinfo") as f:
+            for line in f:
+                if line.startswith("model name"):
+                    cpu = line.split(":", 1)[1].strip()
+                    break
+    except OSError:
+        pass
+    import os
+    return f"{cpu}, {os.cpu_count()} cores, {platform.system()}"
+
+
+def time_steps(sim, steps=20, repeats=5, warmup=3):
+    """(compile_s, median ms/step, all repeats) for sim.step, compile measured on its first step."""
+    t0 = time.perf_counter()
+    sim.step(1)
+    ti.sync()
+    compile_s = time.perf_counter() - t0
+    sim.step(warmup)
+    runs = []
+    for _ in range(repeats):
+        t0 = time.perf_counter()
+        sim.step(steps)
+        ti.sync()
+        runs.append(1000.0 * (time.perf_counter() - t0) / steps)
+    return compile_s, statistics.median(runs), runs

@@ -6,6 +6,8 @@ ones, so they take part as neighbours; only the free prefix is integrated.
 import numpy as np
 import taichi as ti
 
+from . import runtime
+
 from .binning import Grid
 from .runtime import fill
 from .weights import w1, w2
@@ -24,14 +26,14 @@ class Air:
         self.stable = scene.time.integrator == "stable"
         self.r_floor = 0.05 * float(scene.domain.spacing)   # stable: w1 stays finite
         n = max(1, self.count)
-        self.pos = ti.Vector.field(3, float, n)
-        self.vel = ti.Vector.field(3, float, n)
-        self.force = ti.Vector.field(3, float, n)   # the reaction from the snow, carried over (2.13)
-        self.du = ti.Vector.field(3, float, n)      # the repulsion correction u-hat (2.8)
-        self.kind = ti.field(ti.i32, n)
-        self.mask = ti.field(ti.u32, n)
-        self.alpha = ti.field(float, ())
-        self.alpha[None] = scene.air.repulsion
+        self.pos = runtime.vector(3, float, n)
+        self.vel = runtime.vector(3, float, n)
+        self.force = runtime.vector(3, float, n)   # the reaction from the snow, carried over (2.13)
+        self.du = runtime.vector(3, float, n)      # the repulsion correction u-hat (2.8)
+        self.kind = runtime.field(ti.i32, n)
+        self.mask = runtime.field(ti.u32, n)
+        self.alpha = runtime.field(float, ())
+        fill(self.alpha, scene.air.repulsion)
         # Optional viscosity (not in the seed): pairwise, so it conserves momentum exactly.
         self.viscous = scene.air.viscosity > 0
         self.nu = float(scene.air.viscosity)

@@ -22,7 +22,8 @@ def display_available() -> bool:
 
 
 class Demo:
-    def __init__(self, scene_path, arch="cpu", size=(1280, 720)):
+    def __init__(self, scene_path, arch="cpu", size=(1280, 720), first=None, precision="f32"):
+        self.first, self.first_path, self.precision = first, Path(scene_path), precision
         self.paths = sorted(Path(scene_path).parent.glob("*.yaml"))[:9] or [Path(scene_path)]
         self.arch, self.size = arch, size
         self.window = ti.ui.Window("taichi-snow", size, vsync=True)
@@ -38,8 +39,9 @@ class Demo:
     def load(self, path):
         from .simulation import Simulation
         self.path = path
-        self.scene = Scene.load(path)
-        self.sim = Simulation(self.scene, arch=self.arch)
+        tuned = self.first is not None and path == self.first_path
+        self.scene = self.first if tuned else Scene.load(path)
+        self.sim = Simulation(self.scene, arch=self.arch, precision=self.precision if tuned else "f32")
         self.drawer = GGUIDrawer(self.sim)
         cam = Camera.for_scene(self.scene)
         self.camera = make_ti_camera(cam)

@@ -9,6 +9,8 @@ import math
 
 import taichi as ti
 
+from . import runtime
+
 
 @ti.data_oriented
 class Grid:
@@ -28,10 +30,10 @@ class Grid:
         self.cell = tuple(s / n for s, n in zip(self.size, self.dims))
         self.n_cells = dims[0] * dims[1] * dims[2]
         cap = max(1, count)
-        self.cell_of = ti.field(ti.i32, cap)
-        self.ids = ti.field(ti.i32, cap)
-        self.cell_count = ti.field(ti.i32, self.n_cells)
-        self.cell_start = ti.field(ti.i32, self.n_cells + 1)
+        self.cell_of = runtime.field(ti.i32, cap)
+        self.ids = runtime.field(ti.i32, cap)
+        self.cell_count = runtime.field(ti.i32, self.n_cells)
+        self.cell_start = runtime.field(ti.i32, self.n_cells + 1)
 
     @ti.func
     def cell_coord(self, p):

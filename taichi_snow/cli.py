@@ -40,10 +40,25 @@ def cmd_check(args) -> int:
     return 0
 
 
-def cmd_simulate(args) -> int:
+def _prepare(args):
+    """The scene with --integrator, --quality or --budget-ms applied, and the precision to use."""
     scene = Scene.load(args.scene)
+    if getattr(args, "integrator", None):
+        scene = scene.replace(**{"time.integrator": args.integrator})
+    if getattr(args, "quality", None):
+        scene = scene.replace(quality=args.quality)
+    precision = "f32"
+    if getattr(args, "budget_ms", None):
+        from .presets import pick_for_budget
+        scene, precision = pick_for_budget(scene.replace(quality=None), args.budget_ms, arch=args.arch,
+                                           say=lambda m: print(m, file=sys.stderr))
+    return scene, precision
+
+
+def cmd_simulate(args) -> int:
+    scene, precision = _prepare(args)
     from .simulation import Simulation
-    sim = Simulation(scene, arch=args.arch, seed=args.seed)
+    sim = Simulation(scene, arch=args.arch, seed=args.seed, precision=precision)
     if args.export:
         from .export import write_frame
         write_frame(sim.snapshot(), args.export, 0, args.format)
@@ -98,12 +113,13 @@ def _options(args):
     return RenderOptions(show_air=args.air, show_vectors=args.vectors)
 
 
-def _render(scene_path, frames, out, video, every, renderer, size, arch, options, progress=True):
+def _render(scene, frames, out, video, every, renderer, size, arch, options, progress=True, precision="f32"):
     from .camera import Camera
     from .render import render_run
     from .simulation import Simulation
-    scene = Scene.load(scene_path)
-    sim = Simulation(scene, arch=arch)
+    if not isinstance(scene, Scene):
+        scene = Scene.load(scene)
+    sim = Simulation(scene, arch=arch, precision=precision)
     name, n = render_run(sim, Camera.for_scene(scene), options, frames, out_png=out, video=video, every=every,
                          renderer=renderer, size=size, say=lambda m: print(m, file=sys.stderr), progress=progress)
     return name, n, sim
@@ -132,7 +148,7 @@ def cmd_screenshots(args) -> int:
 
 def cmd_run(args) -> int:
     from .app import display_available
-    scene = Scene.load(args.scene)      # a bad scene fails here, before any window
+    scene, precision = _prepare(args)   # a bad scene fails here, before any window
     reason = None if display_available() else "no display (DISPLAY is not set)"
     if reason is None:
         from .render import vulkan_available
@@ -140,14 +156,15 @@ def cmd_run(args) -> int:
             reason = "no Vulkan device for the GGUI window"
     if reason is None:
         from .app import Demo
-        Demo(args.scene, arch=args.arch, size=args.size).run(max_frames=args.max_frames, screenshot=args.screenshot)
+        Demo(args.scene, arch=args.arch, size=args.size, first=scene, precision=precision).run(
+            max_frames=args.max_frames, screenshot=args.screenshot)
         if args.screenshot:
             print(f"wrote {args.screenshot}")
         return 0
     out = args.screenshot or str(Path("screenshots") / f"{scene.name}.png")
     print(f"{reason}: rendering {args.scene} headless instead", file=sys.stderr)
-    _render(args.scene, args.max_frames or HEADLESS_FRAMES, out, None, 1, "auto", args.size, args.arch,
-            _options(args), progress=False)
+    _render(scene, args.max_frames or HEADLESS_FRAMES, out, None, 1, "auto", args.size, args.arch,
+            _options(args), progress=False, precision=precision)
     print(f"wrote {out}")
     return 0
 
@@ -176,6 +193,12 @@ def cmd_bench(args) -> int:
 HEADLESS_FRAMES = 480   # 20 s of snow at the seed's 24 steps/s: long enough for each scene's effect
 
 
+def tuning(q):
+    q.add_argument("--integrator", choices=["paper", "stable"], help="override time.integrator")
+    q.add_argument("--quality", choices=["fast", "balanced", "accurate"], help="a measured preset")
+    q.add_argument("--budget-ms", type=float, help="pick the most accurate measured setting that fits")
+
+
 def build_parser() -> argparse.ArgumentParser:
     p = argparse.ArgumentParser(prog="taichi-snow", description=__doc__.splitlines()[0])
     sub = p.add_subparsers(dest="command", required=True)
@@ -189,6 +212,7 @@ def build_parser() -> argparse.ArgumentParser:
     s.add_argument("--seed", type=int, default=None)
     s.add_argument("--json", action="store_true", help="print one JSON object of statistics")
     s.add_argument("--out", help="write the final state to this .npz file")
+    tuning(s)
     s.add_argument("--export", metavar="DIR", help="write particle frames (kind, velocity) to DIR")
     s.add_argument("--format", choices=["ply", "npz"], default="ply")
     s.add_argument("--every", type=_positive, default=1, help="export every K steps")
@@ -205,6 +229,7 @@ def build_parser() -> argparse.ArgumentParser:
     r.add_argument("--max-frames", type=_positive, default=None, help="quit after N frames")
     r.add_argument("--screenshot", help="save the last frame to this PNG")
     view_flags(r)
+    tuning(r)
     r.set_defaults(func=cmd_run)
     d = sub.add_parser("render", help="render frames headless to PNG, GIF or MP4")
     d.add_argument("scene")

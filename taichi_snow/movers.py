@@ -5,6 +5,8 @@ They feel no repulsion (seed 3.2.5) but push the free air and collide with snow.
 import numpy as np
 import taichi as ti
 
+from . import runtime
+
 from .runtime import fill
 
 
@@ -17,13 +19,13 @@ class Movers:
         pts = [np.asarray(m.path, float) for m in movers]
         starts = np.cumsum([0] + [len(p) for p in pts])
         self.n_movers = len(movers)
-        self.points = ti.Vector.field(3, float, int(starts[-1]))
-        self.start = ti.field(ti.i32, self.n_movers + 1)
-        self.speed = ti.field(float, self.n_movers)
-        self.loop = ti.field(ti.i32, self.n_movers)
-        self.total = ti.field(float, self.n_movers)
-        self.who = ti.field(ti.i32, self.count)
-        self.offset = ti.Vector.field(3, float, self.count)
+        self.points = runtime.vector(3, float, int(starts[-1]))
+        self.start = runtime.field(ti.i32, self.n_movers + 1)
+        self.speed = runtime.field(float, self.n_movers)
+        self.loop = runtime.field(ti.i32, self.n_movers)
+        self.total = runtime.field(float, self.n_movers)
+        self.who = runtime.field(ti.i32, self.count)
+        self.offset = runtime.vector(3, float, self.count)
         fill(self.points, np.concatenate(pts))
         fill(self.start, starts.astype(np.int32))
         fill(self.speed, np.array([m.speed for m in movers], float))

@@ -45,6 +45,77 @@ def current_arch_name() -> str:
     return str(ti.lang.impl.current_cfg().arch).split(".")[-1]
 
 
-def fill(field, array) -> None:
-    """Copy a NumPy array into a field, cast to the field's own dtype (no precision warnings)."""
-    field.from_numpy(np.ascontiguousarray(array, dtype=ti.lang.util.to_numpy_type(field.dtype)))
+class Arena:
+    """The fields of one Simulation, in one SNode tree that close() frees.
+
+    Taichi's LLVM backends hold at most 512 SNode trees per process, and every materialisation of
+    loose fields makes one; a sweep that builds hundreds of Simulations must free them.
+    """
+
+    def __init__(self):
+        self.builder = ti.FieldsBuilder()
+        self.pending = []      # writes to fields made before the tree exists
+        self.tree = None
+        self.empty = True
+
+    def destroy(self):
+        if self.tree is not None:
+            self.tree.destroy()
+            self.tree = None
+
+
+_arena = None
+
+
+@contextlib.contextmanager
+def arena():
+    """Fields made inside (with runtime.field/vector) go into one tree, finalised on exit."""
+    global _arena
+    a, _arena = Arena(), None
+    _arena = a
+    try:
+        yield a
+    finally:
+        _arena = None
+    if not a.empty:
+        a.tree = a.builder.finalize()
+    for f, v in a.pending:
+        _write(f, v)
+    a.pending.clear()
+
+
+def _make(f, shape):
+    shape = (shape,) if isinstance(shape, int) else tuple(shape)
+    if _arena is None:
+        return None
+    _arena.empty = False
+    if shape == ():
+        _arena.builder.place(f)
+    else:
+        _arena.builder.dense(ti.axes(*range(len(shape))), shape).place(f)
+    return f
+
+
+def field(dtype, shape):
+    """A scalar field, in the current arena if there is one."""
+    return _make(ti.field(dtype), shape) if _arena is not None else ti.field(dtype, shape)
+
+
+def vector(n, dtype, shape):
+    """A vector field, in the current arena if there is one."""
+    return _make(ti.Vector.field(n, dtype), shape) if _arena is not None else ti.Vector.field(n, dtype, shape)
+
+
+def _write(field, value):
+    if field.shape == ():
+        field[None] = value
+    else:
+        field.from_numpy(np.ascontiguousarray(value, dtype=ti.lang.util.to_numpy_type(field.dtype)))
+
+
+def fill(field, value) -> None:
+    """Copy a value or NumPy array into a field, cast to its dtype; deferred inside an arena."""
+    if _arena is not None:
+        _arena.pending.append((field, value))
+    else:
+        _write(field, value)

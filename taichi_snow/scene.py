@@ -28,6 +28,7 @@ LAYERS = ("bottom", "top")
 AIR_MODELS = ("particles", "none")
 INITIAL = ("column", "spawn")
 WIND_TYPES = ("global", "local")
+QUALITIES = ("fast", "balanced", "accurate")
 MAX_WIND_SOURCES = 32   # each global source owns one bit of a per-particle mask
 _MAP, _SEQ = "tag:yaml.org,2002:map", "tag:yaml.org,2002:seq"
 _COMPARE = {">": operator.gt, ">=": operator.ge, "<": operator.lt, "<=": operator.le}
@@ -208,6 +209,7 @@ class Scene(_Cfg):
     buildings: list = field(default_factory=list)
     movers: list = field(default_factory=list)
     camera: CameraCfg | None = None
+    quality: str | None = None       # a preset (presets.py) applied when a Simulation is built
     source: str = "<dict>"
 
     def __post_init__(self):
@@ -562,7 +564,7 @@ def _build(data, ctx) -> Scene:
     if not isinstance(data, dict):
         ctx.fail("<root>", f"expected a mapping at the top level, got {_show(data)}")
     top = _Map(ctx, "", data, ("name", "description", "seed", "time", "domain", "air", "snow",
-                               "wind", "buildings", "movers", "camera"))
+                               "wind", "buildings", "movers", "camera", "quality"))
     if not top.has("name"):
         ctx.fail("name", "missing required key 'name'", line=None if ctx.lines is None else 1)
     if not top.get("name", _string).strip():
@@ -601,4 +603,4 @@ def _build(data, ctx) -> Scene:
                  seed=top.get("seed", _integer, 0, ge=0), time=time, domain=domain, air=air,
                  snow=_snow(ctx, "snow", data.get("snow"), domain.size), wind=items("wind", _wind),
                  buildings=items("buildings", _building, domain.size), movers=items("movers", _mover),
-                 camera=camera, source=ctx.path)
+                 camera=camera, quality=top.get("quality", _choice, None, options=QUALITIES), source=ctx.path)

@@ -26,6 +26,9 @@ class Simulation:
     def __init__(self, scene, arch: str = "cpu", precision: str = "f32", seed=None, watchdog_every: int = 1):
         if seed is not None:
             scene = scene.replace(seed=int(seed))
+        if scene.quality is not None:
+            from .presets import apply
+            scene = apply(scene, scene.quality)
         self.scene = scene
         self.arch_requested = arch
         runtime.ensure(arch, precision)
@@ -38,21 +41,32 @@ class Simulation:
         size = scene.domain.size
         self.features = lattice.features(scene, self.layout)
         has_air = scene.air.model == "particles" and len(self.layout.air_pos) > 0
-        self.wind = Wind(scene.wind, exact=scene.time.integrator == "stable") if has_air else None
-        snow_query = max(scene.snow.reach * scene.domain.spacing, scene.snow.collision_distance)
-        self.air = Air(scene, self.layout, self.wind, snow_query, self.periodic) if has_air else None
-        first_mover = int(np.searchsorted(self.layout.air_kind, lattice.MOVER)) if has_air else 0
-        self.movers = (Movers(scene.movers, self.layout, first_mover, size, self.periodic)
-                       if has_air and scene.movers else None)
-        self.snow = Snow(scene, self.layout, self.air, self.periodic, self.features)
+        with runtime.arena() as self._arena:   # one SNode tree, freed by close()
+            self.wind = Wind(scene.wind, exact=scene.time.integrator == "stable") if has_air else None
+            snow_query = max(scene.snow.reach * scene.domain.spacing, scene.snow.collision_distance)
+            self.air = Air(scene, self.layout, self.wind, snow_query, self.periodic) if has_air else None
+            first_mover = int(np.searchsorted(self.layout.air_kind, lattice.MOVER)) if has_air else 0
+            self.movers = (Movers(scene.movers, self.layout, first_mover, size, self.periodic)
+                           if has_air and scene.movers else None)
+            self.snow = Snow(scene, self.layout, self.air, self.periodic, self.features)
+            self.watchdog_every = int(watchdog_every)
+            self.watchdog = Watchdog(self) if self.watchdog_every > 0 else None
         self.stable = scene.time.integrator == "stable"
         self.steps_done = 0
         self.t = 0.0
         self.substeps_taken = 0              # over all steps (the stable integrator adapts them)
-        self.watchdog_every = int(watchdog_every)
-        self.watchdog = Watchdog(self) if self.watchdog_every > 0 else None
         self._wall = []       # seconds per step() call, with the step count
         self.profile = None   # set to {} to collect seconds per phase
+
+    def close(self):
+        """Free this simulation's fields (a process can hold only so many); it is unusable after."""
+        self._arena.destroy()
+
+    def __enter__(self):
+        return self
+
+    def __exit__(self, *exc):
+        self.close()
 
     # -- the time step ------------------------------------------------------------------------
     def _mark(self, phase):

@@ -6,6 +6,8 @@ import math
 import numpy as np
 import taichi as ti
 
+from . import runtime
+
 from .binning import Grid
 from .lattice import BUILDING, MOVER, WALL
 from .rng import uniform3
@@ -48,17 +50,18 @@ class Snow:
         self.reacts = "reaction" in features
         self.stable = scene.time.integrator == "stable"   # exact drag and reaction
         n = max(1, self.count)
-        self.pos = ti.Vector.field(3, float, n)
-        self.vel = ti.Vector.field(3, float, n)
-        self.b = ti.field(float, ())
-        self.alpha_b = ti.field(float, ())
-        self.respawned = ti.field(ti.i32, 2)           # [ground, collision]
-        self.spawn_lo = ti.Vector.field(3, float, ())
-        self.spawn_hi = ti.Vector.field(3, float, ())
-        self.b[None] = drag_coefficient(scene)
-        self.alpha_b[None] = scene.snow.reaction
-        self.spawn_lo[None] = scene.snow.spawn.min
-        self.spawn_hi[None] = scene.snow.spawn.max
+        self.pos = runtime.vector(3, float, n)
+        self.vel = runtime.vector(3, float, n)
+        self.b = runtime.field(float, ())
+        self.alpha_b = runtime.field(float, ())
+        self.respawned = runtime.field(ti.i32, 2)           # [ground, collision]
+        self.spawn_lo = runtime.vector(3, float, ())
+        self.spawn_hi = runtime.vector(3, float, ())
+        self.b0 = drag_coefficient(scene)
+        fill(self.b, self.b0)
+        fill(self.alpha_b, scene.snow.reaction)
+        fill(self.spawn_lo, scene.snow.spawn.min)
+        fill(self.spawn_hi, scene.snow.spawn.max)
         if self.count:
             fill(self.pos, layout.snow_pos)
             fill(self.vel, np.tile(self.respawn_velocity(), (self.count, 1)))
@@ -66,7 +69,7 @@ class Snow:
 
     def respawn_velocity(self):
         """A new flake starts at its still-air fall speed, g / (b sigma)."""
-        b = self.b[None]
+        b = self.b0
         return np.array([0.0, -GRAVITY / (b * self.sigma) if b > 0 else 0.0, 0.0])
 
     # -- snow-air drag and collision: the per-pair work of the neighbour loop ----------------

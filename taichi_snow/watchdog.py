@@ -6,6 +6,8 @@ The finiteness test reads the float's exponent bits, so fast_math cannot fold it
 import numpy as np
 import taichi as ti
 
+from . import runtime
+
 QUANTITIES = ("position", "velocity", "position outside the domain")
 _NONE = 2 ** 31 - 1
 
@@ -39,7 +41,7 @@ class Watchdog:
     def __init__(self, sim):
         self.sim = sim
         self.size = tuple(float(s) + 1e-3 for s in sim.scene.domain.size)
-        self.first = ti.field(ti.i32, (2, 3))   # [air|snow, quantity] -> lowest bad index
+        self.first = runtime.field(ti.i32, (2, 3))   # [air|snow, quantity] -> lowest bad index
         self.n_air = sim.air.count if sim.air is not None else 0
         self.air = sim.air
 

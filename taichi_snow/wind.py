@@ -10,6 +10,8 @@ import math
 import numpy as np
 import taichi as ti
 
+from . import runtime
+
 from .runtime import fill
 
 
@@ -33,11 +35,11 @@ class Wind:
         self.has_gust = tuple(s.gust is not None for s in sources)
         self.gust = tuple((float(s.gust.period), float(s.gust.amplitude)) if s.gust else (1.0, 0.0) for s in sources)
         m = max(1, self.n)
-        self.vec = ti.Vector.field(3, float, m)
-        self.lo = ti.Vector.field(3, float, m)   # box min, or sphere centre
-        self.hi = ti.Vector.field(3, float, m)   # box max, or (radius, 0, 0)
-        self.strength = ti.field(float, ())
-        self.strength[None] = 1.0
+        self.vec = runtime.vector(3, float, m)
+        self.lo = runtime.vector(3, float, m)   # box min, or sphere centre
+        self.hi = runtime.vector(3, float, m)   # box max, or (radius, 0, 0)
+        self.strength = runtime.field(float, ())
+        fill(self.strength, 1.0)
         vec, lo, hi = np.zeros((m, 3)), np.zeros((m, 3)), np.zeros((m, 3))
         for w, s in enumerate(sources):
             vec[w] = s.velocity if s.velocity is not None else s.force

@@ -63,3 +63,43 @@ def test_bad_scene_exits_2_with_one_line(tmp_path, command, fname):
     if line is not None:
         assert err.startswith(f"{path}:{line}: ")
     assert r.stdout == ""
+
+
+def test_quality_preset_applies_the_measured_point():
+    from taichi_snow import Scene, Simulation
+    from taichi_snow.presets import PRESETS
+    sc = Scene.load(ROOT / "scenes" / "building.yaml").replace(quality="accurate")
+    sim = Simulation(sc)
+    assert "2 m" in PRESETS["accurate"] and sim.scene.domain.spacing == 2.0
+    assert sim.scene.domain.cells == (26, 16, 26) and np.allclose(sim.scene.domain.size, [52, 32, 52])
+    assert sim.scene.time.integrator == "stable"
+    fast = Simulation(Scene.load(ROOT / "scenes" / "building.yaml").replace(quality="fast"))
+    assert fast.scene.domain.spacing == 4.0 and fast.scene.time.integrator == "paper"
+
+
+@pytest.mark.parametrize("budget,expect", [(1e-3, "nothing measured fits"), (1e6, "picked")])
+def test_budget_picks_a_measured_configuration(budget, expect):
+    r = cli("simulate", "scenes/calm.yaml", "--steps", 3, "--json", "--budget-ms", budget)
+    assert r.returncode == 0, r.stderr[-2000:]
+    assert expect in r.stderr and "picked" in r.stderr
+    assert json.loads(r.stdout)["finite"]
+    if budget > 1:   # with all the time in the world: the most accurate measured point
+        from taichi_snow.presets import load_trade
+        trade = load_trade()
+        pts = [p for p in trade["points"] if p["name"] != trade["reference"] and p["knobs"].get("air") != "none"]
+        assert f"'{min(pts, key=lambda p: p['lee_error'])['name']}'" in r.stderr
+
+
+def test_integrator_flag_and_divergence_exit_code(tmp_path):
+    bad = tmp_path / "stiff.yaml"
+    bad.write_text("name: stiff\ntime: {dt: 2.0}\nair: {repulsion: 2000}\nsnow: {count: 50}\n")
+    r = cli("simulate", bad, "--steps", 5, "--json")
+    assert r.returncode in (0, 3)
+    if r.returncode == 3:
+        assert "diverged" in r.stderr and "\n" not in r.stderr.strip() and r.stdout == ""
+    else:
+        assert json.loads(r.stdout)["finite"]
+    r = cli("simulate", bad, "--steps", 2, "--json", "--integrator", "stable")
+    assert r.returncode == 0, r.stderr[-2000:]
+    st = json.loads(r.stdout)
+    assert st["finite"] and st["integrator"] == "stable" and st["substeps_mean"] > 10

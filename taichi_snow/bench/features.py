@@ -41,6 +41,7 @@ def run(json_path=None, md_path=None, say=print):
         sim.step(48)
         compile_s, ms, runs = time_steps(sim, steps=40, repeats=7)
         rows.append({"variant": name, "ms_per_step": ms, "runs": runs, "features": sim.features})
+        sim.close()
         say(f"features: {name}: {ms:.3f} ms/step")
     base = rows[0]["ms_per_step"]
     lines = [f"Machine: {machine()}", "", "| variant | ms/step (median of 7) | vs base | compiled in |",

@@ -92,6 +92,7 @@ def run(json_path=None, plot_path=None, md_path=None, quick=False, say=print):
         ph = phases(sim, steps=max(2, steps // 4))
         row = {"size": name, "air": int(len(sim.layout.air_pos)), "snow": snow, "ms_per_step": ms,
                "steps_per_s": 1000 / ms, "compile_s": compile_s, "phases_ms": ph, "peak_rss_mb": rss_mb()}
+        sim.close()
         say(f"speed: {name}: {ms:.2f} ms/step ({1000 / ms:.0f} steps/s), phases "
             + ", ".join(f"{k} {v:.2f}" for k, v in ph.items()))
         rows.append(row)
@@ -107,6 +108,7 @@ def run(json_path=None, plot_path=None, md_path=None, quick=False, say=print):
         scaling.append({"snow": n, "snow_phase_ms": ph.get("snow", 0.0), "ns_per_flake": per,
                         "reaction_ms": ph.get("reaction", 0.0)})
         rss.append(rss_mb())
+        sim.close()
         say(f"scaling: {n} flakes: snow phase {ph.get('snow', 0.0):.2f} ms = {per:.1f} ns/flake")
     bytes_per_flake = (rss[-1] - rss[0]) * 2 ** 20 / (counts[-1] - counts[0])
     # peers at 131k air + 100k snow (16k air in quick mode)
@@ -126,6 +128,7 @@ def run(json_path=None, plot_path=None, md_path=None, quick=False, say=print):
         grid_ms = median_ms(lambda: (s2.air.grid.build(), s2.air.repulsion(s2.dt)))
         bf_ms = median_ms(lambda: bf.repulsion(s2.dt))
         brute.append({"air": int(len(s2.layout.air_pos)), "grid_ms": grid_ms, "brute_ms": bf_ms})
+        s2.close()
         say(f"brute force: {len(s2.layout.air_pos)} air: grid {grid_ms:.2f} ms vs O(N^2) {bf_ms:.2f} ms")
     # rendering: a headless canvas frame at 1280x720
     from ..canvas import CanvasRenderer, RenderOptions
@@ -139,6 +142,7 @@ def run(json_path=None, plot_path=None, md_path=None, quick=False, say=print):
         cam.lookat = np.asarray(s3.scene.domain.size) * [0.5, 0.35, 0.5]
         ms = median_ms(lambda: cr.render(cam, RenderOptions()))
         render.append({"snow": n, "canvas_ms": ms})
+        s3.close()
         say(f"render: canvas 1280x720, {n} flakes: {ms:.1f} ms")
     out = {"machine": machine(), "arch": sim.arch, "sizes": rows, "scaling": scaling,
            "bytes_per_flake_rss": bytes_per_flake, "peers": peers, "brute_force": brute, "render": render}

@@ -23,13 +23,13 @@ BLOWUP = 100.0   # m/s
 
 def outcome(scene, seconds=3.0):
     steps = int(min(max(3, np.ceil(seconds / scene.time.dt)), 240))
-    try:
-        sim = Simulation(scene)
-        sim.step(steps)
-    except SimulationDiverged:
-        return "diverged", 0.0
-    st = sim.stats()
-    vmax = max(st["air_max_speed"], float(np.abs(sim.snapshot()["snow_vel"]).max(initial=0.0)))
+    with Simulation(scene) as sim:
+        try:
+            sim.step(steps)
+        except SimulationDiverged:
+            return "diverged", 0.0
+        st = sim.stats()
+        vmax = max(st["air_max_speed"], float(np.abs(sim.snapshot()["snow_vel"]).max(initial=0.0)))
     return ("stable" if st["finite"] and vmax < BLOWUP else "diverged"), st["substeps_mean"]
 
 

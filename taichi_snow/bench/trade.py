@@ -107,6 +107,7 @@ def measure(knobs, seconds=20.0, say=print):
     snaps = sample(sim, warm, n // 2, every)
     ny = calm.domain.size[1]
     fall = np.mean([metrics.fall_speed(s, 0.25 * ny, 0.75 * ny) for s in snaps])
+    sim.close()
     sim = Simulation(uni, precision=prec)
     snaps = sample(sim, warm, n // 2, every)
     mids = [(s["snow_pos"][:, 1] > 0.25 * ny) & (s["snow_pos"][:, 1] < 0.75 * ny) for s in snaps]
@@ -116,17 +117,20 @@ def measure(knobs, seconds=20.0, say=print):
         cv = density_cv(snaps[-1], uni)
     else:
         air_vx, cv = 3.0, float("nan")    # the foil has no air: it should drift with the wind it never sees
+    sim.close()
     sim = Simulation(bld, precision=prec)
     compile_s, ms, runs = time_steps(sim)
     snaps = sample(sim, warm, n, every)
     field = lee_field(snaps, bld.buildings[0].box)
     lee_ratio = metrics.lee_ratio(snaps, bld.buildings[0].box)
+    n_free = int(sim.layout.n_free)
+    sim.close()
     return {
         "fall_speed": float(fall), "fall_error": float(abs(fall - calm.snow.fall_speed) / calm.snow.fall_speed),
         "drift_error": float(abs(snow_vx - air_vx) / abs(air_vx)), "density_cv": cv,
         "lee_ratio": float(lee_ratio), "lee_field": field.tolist(),
         "ms_per_step": float(ms), "ms_runs": runs, "compile_s": float(compile_s),
-        "air_particles": int(sim.layout.n_free), "wall_s": time.perf_counter() - t0,
+        "air_particles": n_free, "wall_s": time.perf_counter() - t0,
     }
 
 

@@ -6,5 +6,6 @@ os.environ.setdefault("ENABLE_TAICHI_HEADER_PRINT", "0")
 
 from .scene import Scene, SceneError  # noqa: E402,F401
 from .simulation import Simulation  # noqa: E402,F401
+from .watchdog import SimulationDiverged  # noqa: E402,F401
 
-__all__ = ["Scene", "SceneError", "Simulation"]
+__all__ = ["Scene", "SceneError", "Simulation", "SimulationDiverged"]

@@ -100,9 +100,5 @@ class Air:
             if r < radius:
                 self.vel[i] += dv * (1.0 - r / radius)
 
-    @ti.kernel
     def max_speed(self) -> float:
-        v = 0.0
-        for i in range(self.count):
-            ti.atomic_max(v, self.vel[i].norm())
-        return v
+        return runtime.max_norm(self.vel, self.count)

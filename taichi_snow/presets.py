@@ -4,7 +4,6 @@ A preset names a point of `taichi-snow bench trade`; applying it applies that po
 (integrator, substeps, air spacing over the same domain) to a scene.
 """
 import json
-import time
 from pathlib import Path
 
 from .bench.trade import POINTS, REFERENCE, configure

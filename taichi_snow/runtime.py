@@ -119,3 +119,12 @@ def fill(field, value) -> None:
         _arena.pending.append((field, value))
     else:
         _write(field, value)
+
+
+@ti.kernel
+def max_norm(v: ti.template(), n: int) -> float:
+    """The largest |v[i]| over the first n entries of a vector field (0 when n is 0)."""
+    m = 0.0
+    for i in range(n):
+        ti.atomic_max(m, v[i].norm())
+    return m

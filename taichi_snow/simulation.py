@@ -13,8 +13,8 @@ from .air import Air
 from .lattice import PUBLIC_KIND
 from .runtime import fill
 from .movers import Movers
-from .snow import GRAVITY, Snow, drag_coefficient
-from .watchdog import SimulationDiverged, Watchdog  # noqa: F401
+from .snow import Snow, drag_coefficient
+from .watchdog import Watchdog
 from .wind import Wind
 
 

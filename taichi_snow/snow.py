@@ -177,9 +177,5 @@ class Snow:
             else:
                 self.air.force[j] = -k * (u * acc[3] - su)
 
-    @ti.kernel
     def max_speed(self) -> float:
-        v = 0.0
-        for i in range(self.count):
-            ti.atomic_max(v, self.vel[i].norm())
-        return v
+        return runtime.max_norm(self.vel, self.count)

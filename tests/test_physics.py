@@ -7,13 +7,7 @@ from taichi_snow.lattice import path_point
 from taichi_snow.snow import GRAVITY, drag_coefficient, still_air_sigma
 
 
-def run_snapshots(sim, warm, n, every):
-    sim.step(warm)
-    out = []
-    for _ in range(n):
-        sim.step(every)
-        out.append(sim.snapshot())
-    return out
+from taichi_snow.bench.trade import sample as run_snapshots  # noqa: E402  (warm steps, n snapshots, every)
 
 
 def test_calm_fall_speed_matches_analytic(scene_path):

@@ -2,7 +2,6 @@
 
 Every number is a median of at least 5 repeats after warm-up; compilation is reported apart.
 """
-import json
 import resource
 import statistics
 import time
@@ -16,7 +15,7 @@ from ..camera import Camera
 from ..scene import Scene
 from ..simulation import Simulation
 from ..weights import w1
-from .timing import machine, time_steps
+from .timing import machine, time_steps, write_outputs
 
 SCENES = Path(__file__).resolve().parents[2] / "scenes"
 
@@ -146,15 +145,7 @@ def run(json_path=None, plot_path=None, md_path=None, quick=False, say=print):
         say(f"render: canvas 1280x720, {n} flakes: {ms:.1f} ms")
     out = {"machine": machine(), "arch": sim.arch, "sizes": rows, "scaling": scaling,
            "bytes_per_flake_rss": bytes_per_flake, "peers": peers, "brute_force": brute, "render": render}
-    if json_path:
-        Path(json_path).parent.mkdir(parents=True, exist_ok=True)
-        Path(json_path).write_text(json.dumps(out, indent=1))
-    table = markdown(out)
-    if md_path:
-        Path(md_path).write_text(table)
-    if plot_path:
-        plot(out, plot_path)
-    return out, table
+    return out, write_outputs(out, markdown(out), json_path, md_path, plot_path, plot)
 
 
 def markdown(out):

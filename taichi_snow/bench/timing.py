@@ -1,7 +1,9 @@
 """Timing done the same way everywhere: compile apart, warm-up, median of repeats, one process."""
+import json
 import platform
 import statistics
 import time
+from pathlib import Path
 
 import taichi as ti
 
@@ -34,3 +36,15 @@ def time_steps(sim, steps=20, repeats=5, warmup=3):
         ti.sync()
         runs.append(1000.0 * (time.perf_counter() - t0) / steps)
     return compile_s, statistics.median(runs), runs
+
+
+def write_outputs(out, table, json_path=None, md_path=None, plot_path=None, plot=None):
+    """Write a bench's results as JSON, its table as Markdown and its plot as PNG; return the table."""
+    if json_path:
+        Path(json_path).parent.mkdir(parents=True, exist_ok=True)
+        Path(json_path).write_text(json.dumps(out, indent=1))
+    if md_path:
+        Path(md_path).write_text(table)
+    if plot_path and plot is not None:
+        plot(out, plot_path)
+    return table

@@ -4,7 +4,6 @@ Every point is a configuration (integrator, substeps, air spacing over the same 
 domain, precision, reaction, or the conventional foil). For each we measure four errors and
 the cost (median ms/step of the building scene). Definitions are in docs/metrics.md.
 """
-import json
 import math
 import time
 from pathlib import Path
@@ -15,7 +14,7 @@ from scipy.spatial import cKDTree
 from .. import metrics, runtime
 from ..scene import Scene
 from ..simulation import Simulation
-from .timing import machine, time_steps
+from .timing import machine, time_steps, write_outputs
 
 SCENES = Path(__file__).resolve().parents[2] / "scenes"
 UNIFORM = {"name": "uniform", "seed": 4, "air": {"viscosity": 2.0}, "snow": {"reaction": 0.0},
@@ -167,15 +166,7 @@ def run(json_path=None, plot_path=None, md_path=None, seconds=20.0, say=print):
         pts[i]["pareto"] = True
     runtime.ensure("cpu", "f32")
     out = {"machine": machine(), "seconds_sampled": seconds, "reference": REFERENCE[0], "points": results}
-    if json_path:
-        Path(json_path).parent.mkdir(parents=True, exist_ok=True)
-        Path(json_path).write_text(json.dumps(out, indent=1))
-    table = markdown(out)
-    if md_path:
-        Path(md_path).write_text(table)
-    if plot_path:
-        plot(out, plot_path)
-    return out, table
+    return out, write_outputs(out, markdown(out), json_path, md_path, plot_path, plot)
 
 
 def markdown(out):

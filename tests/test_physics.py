@@ -188,3 +188,16 @@ def test_each_scene_runs_500_steps_finite(scene_path, name):
     st = sim.stats()
     assert st["finite"] and st["steps"] == 500
     assert st["snow_respawned_ground"] > 0
+
+
+def test_gust_by_hand_pushes_only_the_air_near_the_point(scene_path):
+    sim = Simulation(Scene.load(scene_path("calm")))
+    before = sim.snapshot()
+    centre, radius = np.array([26.0, 14.0, 26.0]), 8.0
+    sim.air.push(centre, np.array([5.0, 0.0, 0.0]), radius)
+    after = sim.snapshot()
+    free = after["air_kind"] == 0
+    r = np.linalg.norm(before["air_pos"] - centre, axis=1)
+    dv = after["air_vel"][:, 0] - before["air_vel"][:, 0]
+    assert np.all(dv[free & (r < radius)] > 0) and np.allclose(dv[free & (r < radius)], 5 * (1 - r[free & (r < radius)] / radius), atol=1e-5)
+    assert np.all(dv[~free | (r >= radius)] == 0)

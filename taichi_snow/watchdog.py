@@ -61,19 +61,24 @@ class Watchdog:
                     ti.atomic_min(self.first[who, 2], i)
 
     @ti.kernel
-    def check_kernel(self):
+    def check_kernel(self) -> ti.i32:
+        """Record the first bad particle of each kind and quantity; return whether there is one."""
         for w, q in self.first:
             self.first[w, q] = _NONE
         if ti.static(self.n_air > 0):
             self.scan(self.air.pos, self.air.vel, self.n_air, 0)
         self.scan(self.sim.snow.pos, self.sim.snow.vel, self.sim.snow.count, 1)
+        bad = 0
+        for w, q in self.first:
+            if self.first[w, q] != _NONE:
+                bad += 1
+        return bad
 
     def check(self):
         """Raise SimulationDiverged naming the first bad particle, if any."""
-        self.check_kernel()
-        first = self.first.to_numpy()
-        if (first == _NONE).all():
+        if not self.check_kernel():      # one launch, one int back: cheap enough for every step
             return
+        first = self.first.to_numpy()
         for who, name in ((0, "air"), (1, "snow")):
             for q in range(3):
                 i = int(first[who, q])

@@ -33,18 +33,34 @@ VARIANTS = [
 ]
 
 
-def run(json_path=None, md_path=None, say=print):
-    rows = []
+def run(json_path=None, md_path=None, say=print, repeats=9, steps=40):
+    """All variants are built first and timed round-robin, so slow drifts of the machine's speed
+    fall on every variant alike; each gets the median of `repeats` runs of `steps` steps."""
+    import statistics
+    import time
+
+    import taichi as ti
+    sims = []
     for name, extra in VARIANTS:
         d = {**BASE, **{k: ({**BASE.get(k, {}), **v} if isinstance(v, dict) else v) for k, v in extra.items()}}
         sim = Simulation(Scene.from_dict(d))
-        sim.step(48)
-        compile_s, ms, runs = time_steps(sim, steps=40, repeats=7)
-        rows.append({"variant": name, "ms_per_step": ms, "runs": runs, "features": sim.features})
-        sim.close()
+        time_steps(sim, steps=5, repeats=1)          # compile and warm up
+        sims.append((name, sim))
+    runs = {name: [] for name, _ in sims}
+    for _ in range(repeats):
+        for name, sim in sims:
+            t0 = time.perf_counter()
+            sim.step(steps)
+            ti.sync()
+            runs[name].append(1000 * (time.perf_counter() - t0) / steps)
+    rows = []
+    for name, sim in sims:
+        ms = statistics.median(runs[name])
+        rows.append({"variant": name, "ms_per_step": ms, "runs": runs[name], "features": sim.features})
         say(f"features: {name}: {ms:.3f} ms/step")
+        sim.close()
     base = rows[0]["ms_per_step"]
-    lines = [f"Machine: {machine()}", "", "| variant | ms/step (median of 7) | vs base | compiled in |",
+    lines = [f"Machine: {machine()}", "", f"| variant | ms/step (median of {repeats}, round-robin) | vs base | compiled in |",
              "|---|---|---|---|"]
     for r in rows:
         lines.append(f"| {r['variant']} | {r['ms_per_step']:.3f} | {r['ms_per_step'] / base:.2f}x | "

@@ -41,6 +41,15 @@ def box_mesh(boxes):
     return np.array(verts, np.float32), np.array(norms, np.float32), np.array(idx, np.int32)
 
 
+def mesh_fields(mesh):
+    """GGUI fields (vertices, normals, indices) holding a NumPy mesh."""
+    v, n, i = mesh
+    fv, fn, fi = ti.Vector.field(3, ti.f32, len(v)), ti.Vector.field(3, ti.f32, len(n)), ti.field(ti.i32, len(i))
+    for f, a in ((fv, v), (fn, n), (fi, i)):
+        fill(f, a)
+    return fv, fn, fi
+
+
 def frame_lines(size):
     """The 12 edges of the domain box as 24 line vertices."""
     sx, sy, sz = size
@@ -67,22 +76,11 @@ class GGUIDrawer:
         boxes = [(b.box.min, b.box.max) for b in scene.buildings]
         self.n_box_idx = 0
         if boxes:
-            v, n, i = box_mesh(boxes)
-            self.box_v = ti.Vector.field(3, ti.f32, len(v))
-            self.box_n = ti.Vector.field(3, ti.f32, len(n))
-            self.box_i = ti.field(ti.i32, len(i))
-            fill(self.box_v, v)
-            fill(self.box_n, n)
-            fill(self.box_i, i)
-            self.n_box_idx = len(i)
+            self.box_v, self.box_n, self.box_i = mesh_fields(box_mesh(boxes))
+            self.n_box_idx = self.box_i.shape[0]
         g, m = self.size, 0.25 * max(self.size[0], self.size[2])
-        gv, gn, gi = box_mesh([(np.array([-m, -0.05, -m]), np.array([g[0] + m, 0.0, g[2] + m]))])
-        self.ground_v = ti.Vector.field(3, ti.f32, len(gv))
-        self.ground_n = ti.Vector.field(3, ti.f32, len(gn))
-        self.ground_i = ti.field(ti.i32, len(gi))
-        fill(self.ground_v, gv)
-        fill(self.ground_n, gn)
-        fill(self.ground_i, gi)
+        self.ground_v, self.ground_n, self.ground_i = mesh_fields(
+            box_mesh([(np.array([-m, -0.05, -m]), np.array([g[0] + m, 0.0, g[2] + m]))]))
         fl = frame_lines(self.size)
         self.frame = ti.Vector.field(3, ti.f32, len(fl))
         fill(self.frame, fl)

@@ -147,11 +147,10 @@ class Simulation:
         w = self.wind
         if w is None or w.n == 0:
             return
-        if not hasattr(self, "_wind0"):
-            self._wind0 = w.vec.to_numpy()
+        base = np.array([s.velocity if s.velocity is not None else s.force for s in self.scene.wind], float)
         a = np.radians(turn_degrees)
         rot = np.array([[np.cos(a), 0, np.sin(a)], [0, 1, 0], [-np.sin(a), 0, np.cos(a)]])
-        fill(w.vec, self._wind0 @ rot.T)
+        fill(w.vec, np.pad(base @ rot.T, ((0, w.vec.shape[0] - len(base)), (0, 0))))
         w.strength[None] = strength
 
     # -- reading the state --------------------------------------------------------------------

@@ -19,20 +19,22 @@ def load(name):
     return Scene.load(ROOT / "scenes" / f"{name}.yaml")
 
 
+def stepped(name, steps):
+    """A scene advanced `steps` steps, with a canvas renderer and the scene's camera."""
+    scene = load(name)
+    sim = Simulation(scene)
+    sim.step(steps)
+    return scene, sim, CanvasRenderer(sim, W, H), Camera.for_scene(scene)
+
+
 @pytest.fixture(scope="module")
 def building():
-    scene = load("building")
-    sim = Simulation(scene)
-    sim.step(48)
-    return scene, sim, CanvasRenderer(sim, W, H), Camera.for_scene(scene)
+    return stepped("building", 48)
 
 
 @pytest.fixture(scope="module")
 def mover():
-    scene = load("mover")
-    sim = Simulation(scene)
-    sim.step(30)
-    return scene, sim, CanvasRenderer(sim, W, H), Camera.for_scene(scene)
+    return stepped("mover", 30)
 
 
 @pytest.fixture(scope="module")

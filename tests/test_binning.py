@@ -87,6 +87,17 @@ def test_random_points_periodic():
     assert sum(len(g) for g in got) > 200  # the test would be empty otherwise
 
 
+def test_odd_sizes_mixed_axes_and_queries_just_outside():
+    """Cells that do not divide the box, a periodic y, and queries a little outside closed faces."""
+    rng = np.random.default_rng(3)
+    size = (10.0, 7.0, 9.0)
+    pts = rng.random((500, 3)) * size
+    q = rng.random((150, 3)) * (np.array(size) + 1.0) - 0.5
+    q[:, 1] %= size[1]
+    got = check(pts, q, size, 1.7, (False, True, False))
+    assert sum(len(g) for g in got) > 150
+
+
 def test_all_points_in_one_cell():
     rng = np.random.default_rng(1)
     pts = 5.0 + rng.random((200, 3)) * 0.5

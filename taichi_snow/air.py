@@ -8,9 +8,11 @@ import taichi as ti
 
 from . import runtime
 
-from .binning import Grid
+from .binning import Grid, wrap
 from .runtime import fill
 from .weights import w1, w2
+
+REPULSION_NS = 1000   # per free particle and step, ~216 candidates (for choosing serial loops)
 
 
 @ti.data_oriented
@@ -30,6 +32,8 @@ class Air:
         self.vel = runtime.vector(3, float, n)
         self.force = runtime.vector(3, float, n)   # the reaction from the snow, carried over (2.13)
         self.du = runtime.vector(3, float, n)      # the repulsion correction u-hat (2.8)
+        self.serial = runtime.serial(self.n_free)                      # the per-particle loops
+        self.serial_pairs = runtime.serial(self.n_free, REPULSION_NS)   # the neighbour loop
         self.kind = runtime.field(ti.i32, n)
         self.mask = runtime.field(ti.u32, n)
         self.alpha = runtime.field(float, ())
@@ -51,15 +55,30 @@ class Air:
         """Wrap periodic axes; on a closed face clamp, and zero the normal velocity with it."""
         for a in ti.static(range(3)):
             if ti.static(self.periodic[a]):
-                p[a] -= self.size[a] * ti.floor(p[a] / self.size[a])
+                p[a] = wrap(p[a], self.size[a])
             elif p[a] < 0.0 or p[a] > self.size[a]:
                 p[a] = ti.min(ti.max(p[a], 0.0), self.size[a])
                 self.vel[i][a] = 0.0
         return p
 
+    # Each phase is a ti.func, run either fused into Simulation's one kernel per substep, or
+    # alone by its kernel (profiling, tools).
     @ti.kernel
     def forcing(self, t: float, dt: float):
+        self._forcing(t, dt)
+
+    @ti.kernel
+    def repulsion(self, dt: float):
+        self._repulsion(dt)
+
+    @ti.kernel
+    def correct(self, dt: float):
+        self._correct(dt)
+
+    @ti.func
+    def _forcing(self, t, dt):
         """(2.6) u* = u + f dt and (2.7) r* = r + u* dt, f = wind + the carried reaction."""
+        ti.loop_config(serialize=self.serial)
         for i in range(self.n_free):
             f = self.force[i]
             if ti.static(self.has_wind):
@@ -77,17 +96,19 @@ class Air:
             if ti.static(self.viscous):
                 acc += self.nu / self.sigma * (self.vel[j] - self.vel[i]) * w2(r, self.re)
 
-    @ti.kernel
-    def repulsion(self, dt: float):
+    @ti.func
+    def _repulsion(self, dt):
         """(2.8) u-hat_i = dt * sum_j -alpha (r*_j - r*_i) w1(|r*_j - r*_i|)."""
+        ti.loop_config(serialize=self.serial_pairs)
         for i in range(self.n_free):
             acc = ti.Vector([0.0, 0.0, 0.0])
             self.grid.for_each_neighbor(i, self.pos[i], self.re, self.repulsion_pair, acc)
             self.du[i] = dt * acc
 
-    @ti.kernel
-    def correct(self, dt: float):
+    @ti.func
+    def _correct(self, dt):
         """(2.9) u = u* + u-hat and (2.10) r = r* + u-hat dt."""
+        ti.loop_config(serialize=self.serial)
         for i in range(self.n_free):
             self.vel[i] += self.du[i]
             self.pos[i] = self.confine(i, self.pos[i] + self.du[i] * dt)
@@ -95,6 +116,7 @@ class Air:
     @ti.kernel
     def push(self, centre: ti.math.vec3, dv: ti.math.vec3, radius: float):
         """A gust by hand: add dv, tapering to 0 at `radius`, to the free air near `centre`."""
+        ti.loop_config(serialize=self.serial)
         for i in range(self.n_free):
             r = (self.grid.min_image(self.pos[i] - centre)).norm()
             if r < radius:

@@ -7,6 +7,7 @@ import taichi as ti
 
 from . import runtime
 
+from .binning import wrap
 from .runtime import fill
 
 
@@ -19,6 +20,7 @@ class Movers:
         pts = [np.asarray(m.path, float) for m in movers]
         starts = np.cumsum([0] + [len(p) for p in pts])
         self.n_movers = len(movers)
+        self.serial = runtime.serial(self.count, 100)
         self.points = runtime.vector(3, float, int(starts[-1]))
         self.start = runtime.field(ti.i32, self.n_movers + 1)
         self.speed = runtime.field(float, self.n_movers)
@@ -70,11 +72,16 @@ class Movers:
 
     @ti.kernel
     def place(self, pos: ti.template(), vel: ti.template(), t: float):
+        self._place(pos, vel, t)
+
+    @ti.func
+    def _place(self, pos: ti.template(), vel: ti.template(), t):
+        ti.loop_config(serialize=self.serial)
         for q in range(self.count):
             p, v = self.path_at(self.who[q], t)
             p += self.offset[q]
             for a in ti.static(range(3)):
                 if ti.static(self.periodic[a]):
-                    p[a] -= self.size[a] * ti.floor(p[a] / self.size[a])
+                    p[a] = wrap(p[a], self.size[a])
             pos[self.first + q] = p
             vel[self.first + q] = v

@@ -40,6 +40,27 @@ def ensure(arch: str = "cpu", precision: str = "f32") -> None:
     _current = key
 
 
+# A parallel loop costs ~75 us to hand to the CPU thread pool on the 2-core CI machine, and a
+# serial one ~1 us (measured with 1352 items: 90 us against 15 us per kernel). Small loops run
+# serially; the work estimate is items x ns per item.
+PARALLEL_LAUNCH_NS = 75_000
+
+
+def on_cpu() -> bool:
+    return ti.lang.impl.current_cfg().arch in (ti.x64, ti.arm64)
+
+
+def serial(items: int, ns_per_item: float = 10.0) -> bool:
+    """Whether a loop is cheaper run serially than in parallel (on the CPU only)."""
+    return on_cpu() and items * ns_per_item < 2 * PARALLEL_LAUNCH_NS
+
+
+def chunks() -> int:
+    """How many runs of work a CPU loop is cut into where each run must be serial: enough to
+    keep every core busy, and fixed for a machine, so that results are the same run to run."""
+    return min(64, max(4, 4 * (os.cpu_count() or 1)))
+
+
 def current_arch_name() -> str:
     """The backend Taichi actually runs on (it falls back to the CPU when a GPU is missing)."""
     return str(ti.lang.impl.current_cfg().arch).split(".")[-1]
@@ -121,10 +142,15 @@ def fill(field, value) -> None:
         _write(field, value)
 
 
-@ti.kernel
-def max_norm(v: ti.template(), n: int) -> float:
+def max_norm(v, n: int) -> float:
     """The largest |v[i]| over the first n entries of a vector field (0 when n is 0)."""
+    return _max_norm(v, n, serial(n))
+
+
+@ti.kernel
+def _max_norm(v: ti.template(), n: int, serialize: ti.template()) -> float:
     m = 0.0
+    ti.loop_config(serialize=serialize)
     for i in range(n):
         ti.atomic_max(m, v[i].norm())
     return m

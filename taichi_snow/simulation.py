@@ -13,7 +13,7 @@ from .air import Air
 from .lattice import PUBLIC_KIND
 from .runtime import fill
 from .movers import Movers
-from .snow import Snow, drag_coefficient
+from .snow import SORT_EVERY, Snow, drag_coefficient
 from .watchdog import Watchdog
 from .wind import Wind
 
@@ -22,6 +22,7 @@ CFL = 0.2             # stable: the largest displacement in a substep, in spacin
 MAX_SUBSTEPS = 4096
 
 
+@ti.data_oriented
 class Simulation:
     def __init__(self, scene, arch: str = "cpu", precision: str = "f32", seed=None, watchdog_every: int = 1):
         if seed is not None:
@@ -52,6 +53,8 @@ class Simulation:
             self.watchdog_every = int(watchdog_every)
             self.watchdog = Watchdog(self) if self.watchdog_every > 0 else None
         self.stable = scene.time.integrator == "stable"
+        self._has_air, self._has_movers = self.air is not None, self.movers is not None
+        self._has_snow = self.snow.count > 0
         self.steps_done = 0
         self.t = 0.0
         self.substeps_taken = 0              # over all steps (the stable integrator adapts them)
@@ -70,18 +73,41 @@ class Simulation:
 
     # -- the time step ------------------------------------------------------------------------
     def _mark(self, phase):
-        """With profiling on (a dict in self.profile), charge the time since the last mark to phase."""
-        if self.profile is not None:
-            ti.sync()
-            now = time.perf_counter()
-            self.profile[phase] = self.profile.get(phase, 0.0) + now - self._last_mark
-            self._last_mark = now
+        """Charge the time since the last mark to phase, in self.profile."""
+        ti.sync()
+        now = time.perf_counter()
+        self.profile[phase] = self.profile.get(phase, 0.0) + now - self._last_mark
+        self._last_mark = now
+
+    @ti.kernel
+    def _fused_substep(self, t: float, dt: float, step: int):
+        """One substep in one launch: the phases of _profiled_substep, in the same order."""
+        if ti.static(self._has_air):
+            self.air._forcing(t, dt)
+            if ti.static(self._has_movers):
+                self.movers._place(self.air.pos, self.air.vel, t + dt)
+            self.air.grid._build()
+            self.air._repulsion(dt)
+            self.air._correct(dt)
+            if ti.static(self._has_snow):
+                self.air.fine._build()
+        if ti.static(self._has_snow):
+            self.snow._advance(step, dt)
+            if ti.static(self.snow.sums_reaction):
+                self.snow._reaction(dt)
 
     def _substep(self, dt):
+        if self.profile is None:
+            self._fused_substep(self.t, dt, self.substeps_taken + self._sub)
+            self.t += dt
+        else:
+            self._profiled_substep(dt)
+
+    def _profiled_substep(self, dt):
+        """The phases launched one by one, with the time of each charged to self.profile."""
         air, snow = self.air, self.snow
-        if self.profile is not None:
-            ti.sync()
-            self._last_mark = time.perf_counter()
+        ti.sync()
+        self._last_mark = time.perf_counter()
         if air is not None:
             air.forcing(self.t, dt)                     # 1. (2.6), (2.7)
             if self.movers is not None:
@@ -95,14 +121,12 @@ class Simulation:
             if snow.count:
                 air.fine.build()                         # bins of r^{n+1} for the snow
                 self._mark("binning")
-            if snow.reacts:
-                snow.grid.build()                        # 4. (2.13) from u^n, r^n of the snow
-                self._mark("binning")
-                snow.reaction(dt)
-                self._mark("reaction")
         if snow.count:
-            snow.advance(self.substeps_taken + self._sub, dt)   # 3. (2.11), (2.12)
+            snow.advance(self.substeps_taken + self._sub, dt)   # 3. (2.11), (2.12), sums of (2.13)
             self._mark("snow")
+            if snow.rbuf is not None:
+                snow.reaction(dt)                        # 4. (2.13), applied in the next step
+                self._mark("reaction")
         self.t += dt
 
     def substeps_for_step(self) -> int:
@@ -130,6 +154,8 @@ class Simulation:
         """Advance n steps of dt, each split into substeps (fixed, or adaptive when stable)."""
         t0 = time.perf_counter()
         for _ in range(int(n)):
+            if self.steps_done % SORT_EVERY == 0:
+                self.snow.sort()                         # flakes in cell order, for locality
             k = self.substeps_for_step()
             h = self.dt / k
             for self._sub in range(k):
@@ -168,8 +194,11 @@ class Simulation:
             out["air_force"] = np.zeros((0, 3))
         out["air_kind"] = PUBLIC_KIND[self.layout.air_kind[:na]].astype(np.int32)
         ns = self.snow.count
-        out["snow_pos"] = self.snow.pos.to_numpy()[:ns].astype(np.float64)
-        out["snow_vel"] = self.snow.vel.to_numpy()[:ns].astype(np.float64)
+        order = self.snow.order()                 # flakes by their original index
+        for name, field in (("snow_pos", self.snow.pos), ("snow_vel", self.snow.vel)):
+            a = np.empty((ns, 3))
+            a[order] = field.to_numpy()[:ns]
+            out[name] = a
         return out
 
     def restore(self, snap: dict):
@@ -185,6 +214,7 @@ class Simulation:
         if self.snow.count:
             fill(self.snow.pos, np.asarray(snap["snow_pos"]))
             fill(self.snow.vel, np.asarray(snap["snow_vel"]))
+            fill(self.snow.id, np.arange(self.snow.count, dtype=np.int32))
         return self
 
     def wall_ms_per_step(self) -> float:

@@ -1,5 +1,9 @@
 """The snow: gravity plus drag toward nearby air (MODEL.md 2.11-2.12), collision and respawn,
-and the snow's reaction on the air (2.13), gathered per air particle over a snow grid.
+and the snow's reaction on the air (2.13), summed in the same pass over snow-air pairs.
+
+The flakes are kept sorted by cell (a counting sort every SORT_EVERY steps), so that flakes next
+in memory query the same air; `id` follows each flake, so snapshots, respawn randomness and the
+watchdog's report name flakes by their original index, whatever the order in memory.
 """
 import math
 
@@ -8,13 +12,15 @@ import taichi as ti
 
 from . import runtime
 
-from .binning import Grid
+from .binning import Grid, wrap
 from .lattice import BUILDING, MOVER, WALL
 from .rng import uniform3
 from .runtime import fill
 from .weights import w2
 
 GRAVITY = 9.81
+SORT_EVERY = 16     # steps between counting sorts of the flakes (see bench/speed.md)
+CPU_BLOCK = 512     # the smallest block of iterations Taichi's CPU backend gives one thread
 
 
 def still_air_sigma(scene) -> float:
@@ -33,6 +39,8 @@ def drag_coefficient(scene) -> float:
 
 @ti.data_oriented
 class Snow:
+    force_atomic = False      # tests: run the GPU's atomic reaction sums on the CPU
+
     def __init__(self, scene, layout, air, periodic, features):
         self.count = scene.snow.count
         self.air = air                                  # None for the conventional foil
@@ -49,9 +57,29 @@ class Snow:
         self.collides = "collision" in features
         self.reacts = "reaction" in features
         self.stable = scene.time.integrator == "stable"   # exact drag and reaction
+        self.serial = runtime.serial(self.count, 150)      # ~27 air candidates per flake
         n = max(1, self.count)
         self.pos = runtime.vector(3, float, n)
         self.vel = runtime.vector(3, float, n)
+        self.id = runtime.field(ti.i32, n)                   # original index of the flake at each slot
+        self.sorts = self.has_air and self.count > 1
+        if self.sorts:
+            self.grid = Grid(self.pos, self.count, self.size, self.query, periodic)
+            self.tmp_pos = runtime.vector(3, float, n)
+            self.tmp_vel = runtime.vector(3, float, n)
+            self.tmp_id = runtime.field(ti.i32, n)
+        else:
+            self.grid = None
+        # The reaction's sums, per chunk of flakes and free air particle: on the CPU each chunk is
+        # one serial run over consecutive flakes, so no float atomics and a fixed summation order
+        # (the chunks are added in order); on a GPU one chunk, summed with atomics.
+        self.atomic = Snow.force_atomic or not runtime.on_cpu()
+        self.chunks = 1 if (self.atomic or self.serial or not self.reacts) else runtime.chunks()
+        self.chunk_len = -(-max(1, self.count) // self.chunks)
+        self.rbuf = (runtime.vector(4, float, (self.chunks, air.n_free))
+                     if self.reacts and air.n_free > 0 else None)
+        self.sums_reaction = self.rbuf is not None
+        self.serial_reduce = runtime.serial(air.n_free * self.chunks if air is not None else 0)
         self.b = runtime.field(float, ())
         self.alpha_b = runtime.field(float, ())
         self.respawned = runtime.field(ti.i32, 2)           # [ground, collision]
@@ -65,7 +93,7 @@ class Snow:
         if self.count:
             fill(self.pos, layout.snow_pos)
             fill(self.vel, np.tile(self.respawn_velocity(), (self.count, 1)))
-        self.grid = Grid(self.pos, self.count, self.size, self.re, periodic) if self.reacts else None
+            fill(self.id, np.arange(self.count, dtype=np.int32))
 
     def respawn_velocity(self):
         """A new flake starts at its still-air fall speed, g / (b sigma)."""
@@ -85,6 +113,15 @@ class Snow:
             k = self.air.kind[j]
             if (k == BUILDING or k == MOVER or k == WALL) and r < self.cd:
                 acc[4] = 1.0
+        if ti.static(self.sums_reaction):          # (2.13): this pair's pull on air particle j
+            if j < self.air.n_free and w > 0.0:
+                v = self.vel[i]                     # u_i^n: the flake is written after its pairs
+                add = ti.Vector([w * v[0], w * v[1], w * v[2], w])
+                if ti.static(self.atomic):
+                    ti.atomic_add(self.rbuf[0, j], add)
+                else:                               # only this chunk's serial run writes here
+                    c = i // self.chunk_len
+                    self.rbuf[c, j] = self.rbuf[c, j] + add
 
     @ti.func
     def in_building(self, p):
@@ -97,74 +134,93 @@ class Snow:
 
     @ti.kernel
     def advance(self, step: int, dt: float):
-        """(2.11) u += dt (sum_j -b (u - u_j) w2 + g), (2.12) r += u dt; then collide/respawn."""
-        g = ti.Vector([0.0, -GRAVITY, 0.0])
-        vy0 = 0.0                               # a new flake starts at its still-air fall speed
-        if self.b[None] > 0:
-            vy0 = -GRAVITY / (self.b[None] * self.sigma)
-        for i in range(self.count):
-            p, u = self.pos[i], self.vel[i]
-            acc = ti.Vector([0.0, 0.0, 0.0, 0.0, 0.0])
-            if ti.static(self.has_air):
-                self.air.fine.for_each_neighbor(i, p, self.query, self.drag_pair, acc)
-            else:  # the conventional foil: drag against seeded random jitter, mean density
-                jit = (uniform3(i, step, 0, self.seed) * 2.0 - 1.0) * self.jitter
-                acc = ti.Vector([jit[0] * self.sigma, jit[1] * self.sigma, jit[2] * self.sigma, self.sigma, 0.0])
-            su = ti.Vector([acc[0], acc[1], acc[2]])
-            if ti.static(self.stable):
-                # du/dt = -k (u - u_air) + g with k = b sum w2, integrated exactly over dt
-                k = self.b[None] * acc[3]
-                x = k * dt
-                e = -ti.math.exp(-x) + 1.0            # 1 - exp(-k dt)
-                frac = dt                              # (1 - exp(-k dt)) / k, -> dt as k -> 0
-                if x > 1e-6:
-                    frac = e / k
-                u_air = su / ti.max(acc[3], 1e-30)
-                u = u + (u_air - u) * e + g * frac
-            else:
-                u = u + dt * (-self.b[None] * (u * acc[3] - su) + g)
-            p = p + u * dt
-            hit = acc[4] > 0.0
-            if ti.static(len(self.boxes) > 0):
-                hit = hit or self.in_building(p)
-            for a in ti.static(range(3)):
-                if ti.static(self.periodic[a]):
-                    p[a] -= self.size[a] * ti.floor(p[a] / self.size[a])
-                elif ti.static(a != 1):
-                    if p[a] < 0.0 or p[a] > self.size[a]:
-                        p[a] = ti.min(ti.max(p[a], 0.0), self.size[a])
-                        u[a] = 0.0
-            if p[1] > self.size[1]:
-                p[1] = self.size[1]
-                u[1] = ti.min(u[1], 0.0)
-            ground = p[1] < 0.0
-            if ground or hit:
-                ti.atomic_add(self.respawned[1 - ti.cast(ground, ti.i32)], 1)
-                lo, hi = self.spawn_lo[None], self.spawn_hi[None]
-                p = lo + uniform3(i, step, 1, self.seed) * (hi - lo)
-                u = ti.Vector([0.0, vy0, 0.0])
-            self.pos[i] = p
-            self.vel[i] = u
-
-    # -- the reaction (2.13), gathered by each free air particle over the snow grid ----------
-    @ti.func
-    def reaction_pair(self, j, i, d, r, acc: ti.template()):
-        w = w2(r, self.re)
-        acc[0] += w * self.vel[i][0]
-        acc[1] += w * self.vel[i][1]
-        acc[2] += w * self.vel[i][2]
-        acc[3] += w
+        self._advance(step, dt)
 
     @ti.kernel
     def reaction(self, dt: float):
+        self._reaction(dt)
+
+    @ti.func
+    def _advance(self, step, dt):
+        """(2.11) u += dt (sum_j -b (u - u_j) w2 + g), (2.12) r += u dt; then collide/respawn.
+        With the reaction on, the same pairs also sum the snow's pull on the air (2.13)."""
+        vy0 = 0.0                               # a new flake starts at its still-air fall speed
+        if self.b[None] > 0:
+            vy0 = -GRAVITY / (self.b[None] * self.sigma)
+        if ti.static(self.chunks > 1):
+            # Taichi's CPU range-for hands a thread blocks of >= 512 iterations (loop_config's
+            # block_dim is not used there), so chunk c is run, serially, by iteration c * 512.
+            for v in range(self.chunks * CPU_BLOCK):
+                if v % CPU_BLOCK == 0:
+                    c = v // CPU_BLOCK
+                    for i in range(c * self.chunk_len, ti.min((c + 1) * self.chunk_len, self.count)):
+                        self.flake(i, step, dt, vy0)
+        else:
+            ti.loop_config(serialize=self.serial)
+            for i in range(self.count):
+                self.flake(i, step, dt, vy0)
+
+    @ti.func
+    def flake(self, i, step, dt, vy0):
+        g = ti.Vector([0.0, -GRAVITY, 0.0])
+        p, u = self.pos[i], self.vel[i]
+        acc = ti.Vector([0.0, 0.0, 0.0, 0.0, 0.0])
+        if ti.static(self.has_air):
+            self.air.fine.for_each_neighbor(i, p, self.query, self.drag_pair, acc)
+        else:  # the conventional foil: drag against seeded random jitter, mean density
+            jit = (uniform3(self.id[i], step, 0, self.seed) * 2.0 - 1.0) * self.jitter
+            acc = ti.Vector([jit[0] * self.sigma, jit[1] * self.sigma, jit[2] * self.sigma, self.sigma, 0.0])
+        su = ti.Vector([acc[0], acc[1], acc[2]])
+        if ti.static(self.stable):
+            # du/dt = -k (u - u_air) + g with k = b sum w2, integrated exactly over dt
+            k = self.b[None] * acc[3]
+            x = k * dt
+            e = -ti.math.exp(-x) + 1.0            # 1 - exp(-k dt)
+            frac = dt                              # (1 - exp(-k dt)) / k, -> dt as k -> 0
+            if x > 1e-6:
+                frac = e / k
+            u_air = su / ti.max(acc[3], 1e-30)
+            u = u + (u_air - u) * e + g * frac
+        else:
+            u = u + dt * (-self.b[None] * (u * acc[3] - su) + g)
+        p = p + u * dt
+        hit = acc[4] > 0.0
+        if ti.static(len(self.boxes) > 0):
+            hit = hit or self.in_building(p)
+        for a in ti.static(range(3)):
+            if ti.static(self.periodic[a]):
+                p[a] = wrap(p[a], self.size[a])
+            elif ti.static(a != 1):
+                if p[a] < 0.0 or p[a] > self.size[a]:
+                    p[a] = ti.min(ti.max(p[a], 0.0), self.size[a])
+                    u[a] = 0.0
+        if p[1] > self.size[1]:
+            p[1] = self.size[1]
+            u[1] = ti.min(u[1], 0.0)
+        ground = p[1] < 0.0
+        if ground or hit:
+            ti.atomic_add(self.respawned[1 - ti.cast(ground, ti.i32)], 1)
+            lo, hi = self.spawn_lo[None], self.spawn_hi[None]
+            p = lo + uniform3(self.id[i], step, 1, self.seed) * (hi - lo)
+            u = ti.Vector([0.0, vy0, 0.0])
+        self.pos[i] = p
+        self.vel[i] = u
+
+    # -- the reaction (2.13): the chunks' sums, applied to each free air particle --------------
+    @ti.func
+    def _reaction(self, dt):
         """f_j = sum_i -alpha_b b (u_j^{n+1} - u_i^n) w2(|r_i^n - r_j^{n+1}|), for the next step.
 
-        The stable integrator applies the same drag exactly: u_j relaxes toward the w2-weighted
+        The sums were made by `advance`; this adds the chunks in order and clears them. The
+        stable integrator applies the same drag exactly: u_j relaxes toward the w2-weighted
         snow velocity at rate k = alpha_b b sum w2, so f dt = (u_snow - u_j)(1 - exp(-k dt)).
         """
+        ti.loop_config(serialize=self.serial_reduce)
         for j in range(self.air.n_free):
             acc = ti.Vector([0.0, 0.0, 0.0, 0.0])
-            self.grid.for_each_neighbor(j, self.air.pos[j], self.re, self.reaction_pair, acc)
+            for c in range(self.chunks):
+                acc += self.rbuf[c, j]
+                self.rbuf[c, j] = ti.Vector([0.0, 0.0, 0.0, 0.0])
             su = ti.Vector([acc[0], acc[1], acc[2]])
             u = self.air.vel[j]
             k = self.alpha_b[None] * self.b[None]
@@ -176,6 +232,32 @@ class Snow:
                 self.air.force[j] = f
             else:
                 self.air.force[j] = -k * (u * acc[3] - su)
+
+    # -- keeping the flakes in cell order, for locality ------------------------------------------
+    @ti.kernel
+    def _reorder(self):
+        """Gather the flakes in the grid's cell order (ids), then copy them back."""
+        ti.loop_config(serialize=self.serial)
+        for k in range(self.count):
+            i = self.grid.ids[k]
+            self.tmp_pos[k] = self.pos[i]
+            self.tmp_vel[k] = self.vel[i]
+            self.tmp_id[k] = self.id[i]
+        ti.loop_config(serialize=self.serial)
+        for k in range(self.count):
+            self.pos[k] = self.tmp_pos[k]
+            self.vel[k] = self.tmp_vel[k]
+            self.id[k] = self.tmp_id[k]
+
+    def sort(self):
+        """Counting-sort the flakes by cell (stable, so deterministic)."""
+        if self.sorts:
+            self.grid.build()
+            self._reorder()
+
+    def order(self):
+        """The original index of the flake in each slot."""
+        return self.id.to_numpy()[: self.count]
 
     def max_speed(self) -> float:
         return runtime.max_norm(self.vel, self.count)

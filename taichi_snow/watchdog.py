@@ -44,9 +44,11 @@ class Watchdog:
         self.first = runtime.field(ti.i32, (2, 3))   # [air|snow, quantity] -> lowest bad index
         self.n_air = sim.air.count if sim.air is not None else 0
         self.air = sim.air
+        self.serial = runtime.serial(self.n_air + sim.snow.count)
 
     @ti.func
     def scan(self, pos: ti.template(), vel: ti.template(), n, who):
+        ti.loop_config(serialize=self.serial)
         for i in range(n):
             p, v = pos[i], vel[i]
             if not finite(p):
@@ -63,15 +65,19 @@ class Watchdog:
     @ti.kernel
     def check_kernel(self) -> ti.i32:
         """Record the first bad particle of each kind and quantity; return whether there is one."""
-        for w, q in self.first:
-            self.first[w, q] = _NONE
+        ti.loop_config(serialize=True)
+        for w in range(2):
+            for q in range(3):
+                self.first[w, q] = _NONE
         if ti.static(self.n_air > 0):
             self.scan(self.air.pos, self.air.vel, self.n_air, 0)
         self.scan(self.sim.snow.pos, self.sim.snow.vel, self.sim.snow.count, 1)
         bad = 0
-        for w, q in self.first:
-            if self.first[w, q] != _NONE:
-                bad += 1
+        ti.loop_config(serialize=True)
+        for w in range(2):
+            for q in range(3):
+                if self.first[w, q] != _NONE:
+                    bad += 1
         return bad
 
     def check(self):
@@ -83,11 +89,13 @@ class Watchdog:
             for q in range(3):
                 i = int(first[who, q])
                 if i != _NONE:
-                    kind = name
+                    slot, kind = i, name
+                    if who == 1:
+                        i = int(self.sim.snow.id[slot])      # the flake's original index
                     if who == 0:
                         kind = ("free air", "fixed air", "building", "mover", "wall")[int(self.sim.layout.air_kind[i])]
                     value = None
                     if q == 2:
                         field = self.air.pos if who == 0 else self.sim.snow.pos
-                        value = np.round(field[i].to_numpy(), 3).tolist()
+                        value = np.round(field[slot].to_numpy(), 3).tolist()
                     raise SimulationDiverged(self.sim.steps_done, kind, i, QUANTITIES[q], value)

@@ -7,7 +7,7 @@ import numpy as np
 import pytest
 import taichi as ti
 
-from taichi_snow.binning import Grid
+from taichi_snow.binning import SCAN_BLOCK, Grid
 from taichi_snow.runtime import fill
 
 MAXN = 256
@@ -113,6 +113,15 @@ def test_across_periodic_faces():
     assert got[0] == [0, 1] and got[3] == [3]
 
 
+def test_points_exactly_on_the_periodic_faces():
+    """A wrapped coordinate can round to exactly 0 or exactly `size`; both faces must see it."""
+    size = (12.0, 12.0, 12.0)
+    pts = [[12.0, 6, 6], [0.0, 6, 6], [6, 6, 12.0], [6, 6, 0.0], [12.0, 6, 12.0]]
+    q = [[11.9, 6, 6], [0.1, 6, 6], [6, 6, 11.9], [6, 6, 0.1], [0.05, 6, 0.05]]
+    got = check(pts, q, size, 0.5, (True, False, True))
+    assert got == [[0, 1], [0, 1], [2, 3], [2, 3], [4]]
+
+
 def test_no_wrap_across_closed_axis():
     size = (12.0, 12.0, 12.0)
     got = check([[6, 0.1, 6]], [[6, 11.9, 6]], size, 1.0, (True, False, True))
@@ -137,6 +146,26 @@ def test_thin_periodic_axis_uses_minimum_image():
     rng = np.random.default_rng(2)
     pts = rng.random((100, 3)) * size
     check(pts, pts[:30], size, 2.0, (True, False, True))
+
+
+def test_parallel_scan_and_scatter_bin_like_the_serial_ones(monkeypatch):
+    """The GPU's path (blocked parallel scan, atomic scatter), run here on the CPU: the same cell
+    ranges, the same particles in each cell (in some order), and the same neighbours."""
+    rng = np.random.default_rng(5)
+    size = (40.0, 20.0, 36.0)                       # 80 x 40 x 72 cells: the scan spans many blocks
+    pts = rng.random((3000, 3)) * size
+    pts[:200] = pts[0]                              # and one crowded cell
+    binned = []
+    for parallel in (False, True):
+        monkeypatch.setattr(Grid, "force_parallel", parallel)
+        probe = Probe(pts, pts[:50], size, 0.5, (True, False, True))
+        assert probe.grid.parallel == parallel and probe.grid.n_cells > 100 * SCAN_BLOCK
+        probe.grid.build()
+        start, ids = probe.grid.cell_start.to_numpy(), probe.grid.ids.to_numpy()
+        binned.append((start, [sorted(ids[a:b]) for a, b in zip(start[:-1], start[1:]) if b > a]))
+        check(pts, pts[:50], size, 0.5, (True, False, True))   # neighbours equal brute force
+    assert np.array_equal(binned[0][0], binned[1][0]) and binned[0][1] == binned[1][1]
+    assert binned[0][0][-1] == len(pts)
 
 
 @pytest.mark.skipif(os.environ.get("TAICHI_SNOW_DEBUG") == "1", reason="already in debug mode")

@@ -3,8 +3,9 @@ import numpy as np
 import pytest
 
 from taichi_snow import Scene, Simulation, metrics
+from taichi_snow.binning import Grid
 from taichi_snow.lattice import path_point
-from taichi_snow.snow import GRAVITY, drag_coefficient, still_air_sigma
+from taichi_snow.snow import GRAVITY, SORT_EVERY, Snow, drag_coefficient, still_air_sigma
 
 
 from taichi_snow.bench.trade import sample as run_snapshots  # noqa: E402  (warm steps, n snapshots, every)
@@ -175,10 +176,61 @@ def test_features_are_only_what_the_scene_uses(scene_path):
     calm = Simulation(Scene.load(scene_path("calm")))
     for f in ("reaction", "buildings", "movers", "local_wind", "gusts", "walls"):
         assert f not in calm.features
-    assert calm.movers is None and calm.snow.grid is None   # not allocated
+    assert calm.movers is None and calm.snow.rbuf is None   # not allocated
     building = Simulation(Scene.load(scene_path("building")))
     assert {"buildings", "collision", "reaction", "global_wind"} <= set(building.features)
     assert building.movers is None
+
+
+def test_reaction_sums_agree_between_cpu_chunks_and_gpu_atomics(scene_path, monkeypatch):
+    """The GPU path sums the reaction with float atomics; run here on the CPU, it must give the
+    forces of the CPU path (serial chunks added in order) up to f32 summation order."""
+    scene = Scene.load(scene_path("building")).replace(**{"snow.count": 3000})
+    forces = []
+    for atomic in (False, True):
+        monkeypatch.setattr(Snow, "force_atomic", atomic)
+        with Simulation(scene) as sim:
+            assert sim.snow.atomic == atomic and (sim.snow.chunks > 1) != atomic
+            sim.step(3)
+            forces.append(sim.snapshot()["air_force"])
+    scale = np.abs(forces[0]).max()
+    assert scale > 0
+    np.testing.assert_allclose(forces[1], forces[0], rtol=1e-3, atol=1e-4 * scale)
+
+
+def test_gpu_code_paths_run_on_the_cpu_give_the_cpu_statistics(scene_path, monkeypatch):
+    """The GPU configuration (parallel scan and atomic scatter in the binning, atomic reaction sums)
+    run on the CPU: over 8 s of the building scene the snow's fall speed and drift, and the air's
+    mean wind, agree with the CPU path's. Float sums in another order make the runs part ways, so
+    the agreement is statistical."""
+    scene = Scene.load(scene_path("building")).replace(**{"snow.count": 4000})
+    out = []
+    for gpu in (False, True):
+        monkeypatch.setattr(Grid, "force_parallel", gpu)
+        monkeypatch.setattr(Snow, "force_atomic", gpu)
+        with Simulation(scene) as sim:
+            assert sim.air.grid.parallel == gpu and sim.snow.atomic == gpu
+            snaps = run_snapshots(sim, 96, 8, 12)
+        free = [s["air_kind"] == 0 for s in snaps]
+        out.append((np.mean([metrics.fall_speed(s, 4, 28) for s in snaps]),
+                    np.mean([s["snow_vel"][:, 0].mean() for s in snaps]),
+                    np.mean([s["air_vel"][f, 0].mean() for s, f in zip(snaps, free)])))
+    (fall0, drift0, wind0), (fall1, drift1, wind1) = out
+    assert drift0 < -0.3 and wind0 < -0.3                 # the wind blows to the left, snow follows
+    assert fall1 == pytest.approx(fall0, rel=0.05)
+    assert drift1 == pytest.approx(drift0, rel=0.1) and wind1 == pytest.approx(wind0, rel=0.1)
+
+
+def test_snapshot_names_flakes_by_their_original_index_across_sorts(scene_path):
+    """The flakes are reordered in memory every SORT_EVERY steps; a snapshot is not."""
+    with Simulation(Scene.load(scene_path("calm"))) as sim:
+        sim.step(SORT_EVERY)
+        a, order_a = sim.snapshot(), sim.snow.order()
+        sim.step(1)                                   # begins with a sort
+        b, order_b = sim.snapshot(), sim.snow.order()
+        assert not np.array_equal(order_a, order_b)   # the memory order did change
+        moved = np.linalg.norm(b["snow_pos"] - a["snow_pos"], axis=1)
+        assert np.median(moved) < 0.2                 # the same flake, one step later, not another
 
 
 @pytest.mark.parametrize("name", ["calm", "global_wind", "local_wind", "building", "mover", "sealed"])

@@ -1,5 +1,8 @@
 """One Taichi `paper` step in f64 equals the NumPy/SciPy reference step to 1e-6 relative.
 
+The step compared is step 33, which begins with a counting sort of the flakes (every 16 steps),
+so the sort is checked to change nothing but the order in memory.
+
 It runs in a subprocess, because f64 needs its own ti.init and this session is f32.
 """
 import json
@@ -52,7 +55,7 @@ SCENES = {
 
 @pytest.mark.parametrize("name", sorted(SCENES))
 def test_taichi_f64_step_matches_numpy_reference(name):
-    r = subprocess.run([sys.executable, "-c", SCRIPT, json.dumps(SCENES[name]), "30"], cwd=ROOT,
+    r = subprocess.run([sys.executable, "-c", SCRIPT, json.dumps(SCENES[name]), "32"], cwd=ROOT,
                        capture_output=True, text=True, timeout=600)
     assert r.returncode == 0, r.stderr[-3000:]
     err = json.loads(r.stdout.strip().splitlines()[-1])

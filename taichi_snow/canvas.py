@@ -146,6 +146,7 @@ class CanvasRenderer:
         pairs = [(a, b) for a in range(8) for b in range(a + 1, 8) if bin(a ^ b).count("1") == 1]
         fill(self.edges, np.stack([corners[[a, b]] for a, b in pairs]))
 
+        self._background_key = None          # camera, buildings and spheres of the last background
         self.n_snow = int(sim.snow.count)
         self.snow_pos, self.snow_vel = sim.snow.pos, sim.snow.vel
         self.n_air = int(sim.air.count) if sim.air is not None else 0
@@ -299,15 +300,19 @@ class CanvasRenderer:
 
     @ti.kernel
     def _background(self, cam: ti.math.vec3, right: ti.math.vec3, up: ti.math.vec3, fwd: ti.math.vec3,
-                    focal: float, boxes: ti.i32, layers: ti.i32):
+                    focal: float, boxes: ti.i32):
         for i, j in self.colour:
-            for l in ti.static(range(N_LAYERS)):
-                if layers & (1 << l):                 # clear only the layers this frame draws
-                    self.cov[l, i, j] = 0
             col, t, ident = self._shade(cam, self._ray(right, up, fwd, focal, j + 0.5, i + 0.5), focal, boxes)
             self.colour[i, j] = col
             self.depth[i, j] = t
             self.surface[i, j] = ident
+
+    @ti.kernel
+    def _clear(self, layers: ti.i32):
+        for i, j in self.colour:
+            for l in ti.static(range(N_LAYERS)):
+                if layers & (1 << l):                 # clear only the layers this frame draws
+                    self.cov[l, i, j] = 0
 
     @ti.kernel
     def _antialias(self, cam: ti.math.vec3, right: ti.math.vec3, up: ti.math.vec3, fwd: ti.math.vec3,
@@ -533,10 +538,15 @@ class CanvasRenderer:
         layers |= ((1 << AIR_FREE) | (1 << AIR_FIXED)) if air else 0
         layers |= (1 << SNOW) if snow else 0
         layers |= (1 << VECTOR) if vectors else 0
+        key = (tuple(pos), tuple(r), tuple(u), tuple(f), focal, boxes)
         if self.n_spheres:
             self._place_spheres()
-        self._background(*view, boxes, layers)
-        self._antialias(*view, boxes)
+            key += tuple(self.sphere_c.to_numpy()[: self.n_spheres].ravel())
+        if key != self._background_key:      # the opaque background is redrawn only when it changes
+            self._background(*view, boxes)
+            self._antialias(*view, boxes)
+            self._background_key = key
+        self._clear(layers)
         self._tiles()
         self._wire(*view)
         if air:

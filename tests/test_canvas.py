@@ -142,6 +142,20 @@ def test_rendering_is_deterministic(building):
     assert np.array_equal(a, canvas.render(camera, opts))
 
 
+def test_background_reused_only_while_nothing_it_shows_changes(mover):
+    """The opaque background is kept between frames; a moved camera, a moved mover sphere or
+    hidden buildings redraw it, so every frame equals a fresh renderer's."""
+    _, sim, canvas, camera = mover
+    first = canvas.render(camera)
+    moved = Camera.for_scene(sim.scene)
+    moved.position = np.asarray(moved.position) + [8.0, 2.0, 0.0]
+    for cam, opts in ((moved, RenderOptions()), (camera, RenderOptions(show_buildings=False)), (camera, RenderOptions())):
+        assert np.array_equal(canvas.render(cam, opts), CanvasRenderer(sim, W, H).render(cam, opts))
+    assert np.array_equal(canvas.render(camera), first)
+    sim.step(6)                                        # the mover sphere moves
+    assert np.array_equal(canvas.render(camera), CanvasRenderer(sim, W, H).render(camera))
+
+
 def test_air_and_vectors_options(building):
     _, _, canvas, camera = building
     plain = canvas.render(camera)

@@ -117,6 +117,17 @@ class Grid:
                 self.ids[self.cell_count[c]] = i
                 self.cell_count[c] += 1
 
+    @ti.kernel
+    def reorder(self, field: ti.template(), tmp: ti.template()):
+        """Put the first `count` entries of `field` in the order of the last build (cell order);
+        tmp is scratch of the same type. Sorting particles so keeps neighbours near in memory."""
+        ti.loop_config(serialize=self.serial)
+        for k in range(self.count):
+            tmp[k] = field[self.ids[k]]
+        ti.loop_config(serialize=self.serial)
+        for k in range(self.count):
+            field[k] = tmp[k]
+
     @ti.func
     def _scan_blocks(self):
         """Exclusive scan of cell_count into cell_start, in parallel over blocks of SCAN_BLOCK

@@ -22,6 +22,13 @@ CFL = 0.2             # stable: the largest displacement in a substep, in spacin
 MAX_SUBSTEPS = 4096
 
 
+def _by_index(field, order):
+    """A field's first len(order) rows, put back in the particles' original order, as float64."""
+    out = np.empty((len(order), 3))
+    out[order] = field.to_numpy()[: len(order)]
+    return out
+
+
 @ti.data_oriented
 class Simulation:
     def __init__(self, scene, arch: str = "cpu", precision: str = "f32", seed=None, watchdog_every: int = 1):
@@ -154,8 +161,10 @@ class Simulation:
         """Advance n steps of dt, each split into substeps (fixed, or adaptive when stable)."""
         t0 = time.perf_counter()
         for _ in range(int(n)):
-            if self.steps_done % SORT_EVERY == 0:
-                self.snow.sort()                         # flakes in cell order, for locality
+            if self.steps_done % SORT_EVERY == 0:       # particles in cell order, for locality
+                if self.air is not None:
+                    self.air.sort()
+                self.snow.sort()
             k = self.substeps_for_step()
             h = self.dt / k
             for self._sub in range(k):
@@ -185,9 +194,9 @@ class Simulation:
         out = {}
         na = len(self.layout.air_pos) if self.air is not None else 0
         if self.air is not None:
-            out["air_pos"] = self.air.pos.to_numpy()[:na].astype(np.float64)
-            out["air_vel"] = self.air.vel.to_numpy()[:na].astype(np.float64)
-            out["air_force"] = self.air.force.to_numpy()[:na].astype(np.float64)
+            order = self.air.order()              # particles by their original index
+            for name, field in (("air_pos", self.air.pos), ("air_vel", self.air.vel), ("air_force", self.air.force)):
+                out[name] = _by_index(field, order)
         else:
             out["air_pos"] = np.zeros((0, 3))
             out["air_vel"] = np.zeros((0, 3))
@@ -196,21 +205,23 @@ class Simulation:
         ns = self.snow.count
         order = self.snow.order()                 # flakes by their original index
         for name, field in (("snow_pos", self.snow.pos), ("snow_vel", self.snow.vel)):
-            a = np.empty((ns, 3))
-            a[order] = field.to_numpy()[:ns]
-            out[name] = a
+            out[name] = _by_index(field, order)
         return out
 
     def restore(self, snap: dict):
         """Set positions and velocities from a snapshot (same scene, same particle order)."""
         if self.air is not None:
             n = len(self.layout.air_pos)
+            order = self.air.order()
             for name, field in (("air_pos", self.air.pos), ("air_vel", self.air.vel), ("air_force", self.air.force)):
-                if name not in snap:
-                    continue
                 a = field.to_numpy()
-                a[:n] = snap[name]
+                if name in snap:
+                    a[:n] = snap[name]
+                else:                              # keep what is there, in index order
+                    a[:n] = a[:n][np.argsort(order)]
                 fill(field, a)
+            fill(self.air.mask, self.layout.wind_mask)
+            fill(self.air.id, np.arange(self.air.id.shape[0], dtype=np.int32))
         if self.snow.count:
             fill(self.snow.pos, np.asarray(snap["snow_pos"]))
             fill(self.snow.vel, np.asarray(snap["snow_vel"]))

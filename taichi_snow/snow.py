@@ -65,8 +65,7 @@ class Snow:
         self.sorts = self.has_air and self.count > 1
         if self.sorts:
             self.grid = Grid(self.pos, self.count, self.size, self.query, periodic)
-            self.tmp_pos = runtime.vector(3, float, n)
-            self.tmp_vel = runtime.vector(3, float, n)
+            self.tmp_vec = runtime.vector(3, float, n)
             self.tmp_id = runtime.field(ti.i32, n)
         else:
             self.grid = None
@@ -234,26 +233,12 @@ class Snow:
                 self.air.force[j] = -k * (u * acc[3] - su)
 
     # -- keeping the flakes in cell order, for locality ------------------------------------------
-    @ti.kernel
-    def _reorder(self):
-        """Gather the flakes in the grid's cell order (ids), then copy them back."""
-        ti.loop_config(serialize=self.serial)
-        for k in range(self.count):
-            i = self.grid.ids[k]
-            self.tmp_pos[k] = self.pos[i]
-            self.tmp_vel[k] = self.vel[i]
-            self.tmp_id[k] = self.id[i]
-        ti.loop_config(serialize=self.serial)
-        for k in range(self.count):
-            self.pos[k] = self.tmp_pos[k]
-            self.vel[k] = self.tmp_vel[k]
-            self.id[k] = self.tmp_id[k]
-
     def sort(self):
         """Counting-sort the flakes by cell (stable, so deterministic)."""
         if self.sorts:
             self.grid.build()
-            self._reorder()
+            for f, tmp in ((self.pos, self.tmp_vec), (self.vel, self.tmp_vec), (self.id, self.tmp_id)):
+                self.grid.reorder(f, tmp)
 
     def order(self):
         """The original index of the flake in each slot."""

@@ -40,7 +40,6 @@ class Air:
         self.serial = runtime.serial(self.n_free)                      # the per-particle loops
         self.serial_pairs = runtime.serial(self.n_free, REPULSION_NS)   # the neighbour loop
         self.kind = runtime.field(ti.i32, n)
-        self.id = runtime.field(ti.i32, n)         # original index at each slot (free air is sorted)
         self.mask = runtime.field(ti.u32, n)
         self.alpha = runtime.field(float, ())
         fill(self.alpha, scene.air.repulsion)
@@ -49,7 +48,6 @@ class Air:
         self.nu = float(scene.air.viscosity)
         self.sigma = np.pi * self.re ** 3 / (3.0 * float(scene.domain.spacing) ** 3)  # mean sum w2
         if self.count:
-            fill(self.id, np.arange(self.count, dtype=np.int32))
             fill(self.pos, layout.air_pos)
             fill(self.kind, layout.air_kind)
             fill(self.mask, layout.wind_mask)
@@ -58,14 +56,6 @@ class Air:
         self.grid = Grid(self.pos, self.count, self.size, self.re, periodic, span=repulsion_span(self.count))
         # The snow's neighbours, at r^{n+1}: cells of the snow's reach give ~27 candidates, not ~216.
         self.fine = Grid(self.pos, self.count, self.size, cell_min, periodic)
-        # The free air drifts away from its lattice order; a counting sort of the free prefix by
-        # cell, now and then, keeps neighbours near in memory (fixed particles never move).
-        self.sorts = self.n_free > 1
-        if self.sorts:
-            self.sorter = Grid(self.pos, self.n_free, self.size, cell_min, periodic)
-            self.tmp_vec = runtime.vector(3, float, self.n_free)
-            self.tmp_i32 = runtime.field(ti.i32, self.n_free)
-            self.tmp_u32 = runtime.field(ti.u32, self.n_free)
 
     @ti.func
     def confine(self, i, p):
@@ -138,18 +128,6 @@ class Air:
             r = (self.grid.min_image(self.pos[i] - centre)).norm()
             if r < radius:
                 self.vel[i] += dv * (1.0 - r / radius)
-
-    def sort(self):
-        """Counting-sort the free air by cell (stable, so deterministic); state moves with it."""
-        if self.sorts:
-            self.sorter.build()
-            for f, tmp in ((self.pos, self.tmp_vec), (self.vel, self.tmp_vec), (self.force, self.tmp_vec),
-                           (self.mask, self.tmp_u32), (self.id, self.tmp_i32)):
-                self.sorter.reorder(f, tmp)
-
-    def order(self):
-        """The original index of the particle in each slot."""
-        return self.id.to_numpy()[: self.count]
 
     def max_speed(self) -> float:
         return runtime.max_norm(self.vel, self.count)

@@ -161,10 +161,8 @@ class Simulation:
         """Advance n steps of dt, each split into substeps (fixed, or adaptive when stable)."""
         t0 = time.perf_counter()
         for _ in range(int(n)):
-            if self.steps_done % SORT_EVERY == 0:       # particles in cell order, for locality
-                if self.air is not None:
-                    self.air.sort()
-                self.snow.sort()
+            if self.steps_done % SORT_EVERY == 0:
+                self.snow.sort()                         # flakes in cell order, for locality
             k = self.substeps_for_step()
             h = self.dt / k
             for self._sub in range(k):
@@ -194,9 +192,9 @@ class Simulation:
         out = {}
         na = len(self.layout.air_pos) if self.air is not None else 0
         if self.air is not None:
-            order = self.air.order()              # particles by their original index
-            for name, field in (("air_pos", self.air.pos), ("air_vel", self.air.vel), ("air_force", self.air.force)):
-                out[name] = _by_index(field, order)
+            out["air_pos"] = self.air.pos.to_numpy()[:na].astype(np.float64)
+            out["air_vel"] = self.air.vel.to_numpy()[:na].astype(np.float64)
+            out["air_force"] = self.air.force.to_numpy()[:na].astype(np.float64)
         else:
             out["air_pos"] = np.zeros((0, 3))
             out["air_vel"] = np.zeros((0, 3))
@@ -212,16 +210,12 @@ class Simulation:
         """Set positions and velocities from a snapshot (same scene, same particle order)."""
         if self.air is not None:
             n = len(self.layout.air_pos)
-            order = self.air.order()
             for name, field in (("air_pos", self.air.pos), ("air_vel", self.air.vel), ("air_force", self.air.force)):
+                if name not in snap:
+                    continue
                 a = field.to_numpy()
-                if name in snap:
-                    a[:n] = snap[name]
-                else:                              # keep what is there, in index order
-                    a[:n] = a[:n][np.argsort(order)]
+                a[:n] = snap[name]
                 fill(field, a)
-            fill(self.air.mask, self.layout.wind_mask)
-            fill(self.air.id, np.arange(self.air.id.shape[0], dtype=np.int32))
         if self.snow.count:
             fill(self.snow.pos, np.asarray(snap["snow_pos"]))
             fill(self.snow.vel, np.asarray(snap["snow_vel"]))

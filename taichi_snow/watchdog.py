@@ -90,7 +90,8 @@ class Watchdog:
                 i = int(first[who, q])
                 if i != _NONE:
                     slot, kind = i, name
-                    i = int((self.air if who == 0 else self.sim.snow).id[slot])   # the original index
+                    if who == 1:
+                        i = int(self.sim.snow.id[slot])      # the flake's original index
                     if who == 0:
                         kind = ("free air", "fixed air", "building", "mover", "wall")[int(self.sim.layout.air_kind[i])]
                     value = None

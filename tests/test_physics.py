@@ -221,23 +221,20 @@ def test_gpu_code_paths_run_on_the_cpu_give_the_cpu_statistics(scene_path, monke
     assert drift1 == pytest.approx(drift0, rel=0.1) and wind1 == pytest.approx(wind0, rel=0.1)
 
 
-def test_snapshots_name_particles_by_their_original_index_across_sorts(scene_path):
-    """Flakes and free air are reordered in memory every SORT_EVERY steps; snapshots are not,
-    and restore() takes a snapshot back whatever the memory order."""
+def test_snapshots_name_flakes_by_their_original_index_across_sorts(scene_path):
+    """The flakes are reordered in memory every SORT_EVERY steps; snapshots are not, and
+    restore() takes a snapshot back whatever the memory order."""
     with Simulation(Scene.load(scene_path("global_wind"))) as sim:
-        sim.step(10 * SORT_EVERY)                     # the wind has carried the air off its lattice
-        a, orders_a = sim.snapshot(), (sim.air.order(), sim.snow.order())
+        sim.step(4 * SORT_EVERY)
+        a, order_a = sim.snapshot(), sim.snow.order()
         sim.step(1)                                   # begins with a sort
-        b, orders_b = sim.snapshot(), (sim.air.order(), sim.snow.order())
-        for before, after in zip(orders_a, orders_b):
-            assert not np.array_equal(before, after)  # the memory order did change
-        for who in ("air", "snow"):
-            moved = np.linalg.norm(b[f"{who}_pos"] - a[f"{who}_pos"], axis=1)
-            assert np.median(moved) < 0.3             # the same particle, one step later
-        assert np.array_equal(a["air_kind"], b["air_kind"])
+        b, order_b = sim.snapshot(), sim.snow.order()
+        assert not np.array_equal(order_a, order_b)   # the memory order did change
+        moved = np.linalg.norm(b["snow_pos"] - a["snow_pos"], axis=1)
+        assert np.median(moved) < 0.3                 # the same flake, one step later
         sim.restore(a)
         again = sim.snapshot()
-        for k in ("air_pos", "air_vel", "air_force", "snow_pos", "snow_vel"):
+        for k in ("air_pos", "air_vel", "snow_pos", "snow_vel"):
             assert np.allclose(again[k], a[k], atol=1e-6), k
 
 

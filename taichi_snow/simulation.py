@@ -162,7 +162,12 @@ class Simulation:
         t0 = time.perf_counter()
         for _ in range(int(n)):
             if self.steps_done % SORT_EVERY == 0:
+                if self.profile is not None:
+                    ti.sync()
+                    self._last_mark = time.perf_counter()
                 self.snow.sort()                         # flakes in cell order, for locality
+                if self.profile is not None:
+                    self._mark("sort")
             k = self.substeps_for_step()
             h = self.dt / k
             for self._sub in range(k):

@@ -14,6 +14,7 @@ from .. import reference
 from ..camera import Camera
 from ..scene import Scene
 from ..simulation import Simulation
+from ..snow import SORT_EVERY
 from ..weights import w1
 from .timing import machine, time_steps, write_outputs
 
@@ -75,7 +76,7 @@ def phases(sim, steps=10, repeats=5):
         sim.step(steps)
         out.append({k: 1000 * v / steps for k, v in sim.profile.items()})
     sim.profile = None
-    return {k: statistics.median(o.get(k, 0.0) for o in out) for k in out[0]}
+    return {k: statistics.median(o.get(k, 0.0) for o in out) for k in sorted(set().union(*out))}
 
 
 def run(json_path=None, plot_path=None, md_path=None, quick=False, say=print):
@@ -86,9 +87,10 @@ def run(json_path=None, plot_path=None, md_path=None, quick=False, say=print):
     rows = []
     for name, cells, snow in sizes:
         sim = Simulation(sized(cells, snow))
-        steps = 200 if snow <= 1000 else (20 if snow <= 100_000 else 8)
+        # whole sort periods, so that every repeat holds the same share of sorting
+        steps = 13 * SORT_EVERY if snow <= 1000 else SORT_EVERY
         compile_s, ms, runs = time_steps(sim, steps=steps, repeats=5)
-        ph = phases(sim, steps=max(2, steps // 4))
+        ph = phases(sim, steps=SORT_EVERY)
         row = {"size": name, "air": int(len(sim.layout.air_pos)), "snow": snow, "ms_per_step": ms,
                "steps_per_s": 1000 / ms, "compile_s": compile_s, "phases_ms": ph, "peak_rss_mb": rss_mb()}
         sim.close()
@@ -139,10 +141,14 @@ def run(json_path=None, plot_path=None, md_path=None, quick=False, say=print):
         cam = Camera.for_scene(s3.scene)
         cam.position = np.asarray(s3.scene.domain.size) * [1.5, 1.2, 2.1]
         cam.lookat = np.asarray(s3.scene.domain.size) * [0.5, 0.35, 0.5]
-        ms = median_ms(lambda: cr.render(cam, RenderOptions()))
-        render.append({"snow": n, "canvas_ms": ms})
+        ms = median_ms(lambda: cr.render(cam, RenderOptions()))       # the background is kept
+        other = Camera.for_scene(s3.scene)
+        other.position, other.lookat = cam.position * [1.02, 1.0, 1.0], cam.lookat
+        cams = [cam, other]
+        moving = median_ms(lambda: cr.render(cams.reverse() or cams[0], RenderOptions()))   # redrawn
+        render.append({"snow": n, "canvas_ms": ms, "canvas_moving_camera_ms": moving})
         s3.close()
-        say(f"render: canvas 1280x720, {n} flakes: {ms:.1f} ms")
+        say(f"render: canvas 1280x720, {n} flakes: {ms:.1f} ms (camera moving: {moving:.1f} ms)")
     out = {"machine": machine(), "arch": sim.arch, "sizes": rows, "scaling": scaling,
            "bytes_per_flake_rss": bytes_per_flake, "peers": peers, "brute_force": brute, "render": render}
     return out, write_outputs(out, markdown(out), json_path, md_path, plot_path, plot)
@@ -150,13 +156,18 @@ def run(json_path=None, plot_path=None, md_path=None, quick=False, say=print):
 
 def markdown(out):
     L = [f"Machine: {out['machine']}, Taichi arch {out['arch']}", "",
-         "| size | air | snow | ms/step | steps/s | compile s | binning | air | reaction | snow | peak RSS MB |",
-         "|---|---|---|---|---|---|---|---|---|---|---|"]
+         "ms/step is the fused step (one kernel per substep). The phase columns come from a profiling run",
+         "that launches each phase alone and waits for it, so they add up to more than ms/step. snow is the",
+         "drag pass, which also sums the reaction; reaction is applying those sums; sort is the counting",
+         "sort of the flakes every 16 steps, per step.", "",
+         "| size | air | snow | ms/step | steps/s | compile s | binning | air | snow | reaction | sort | peak RSS MB |",
+         "|---|---|---|---|---|---|---|---|---|---|---|---|"]
     for r in out["sizes"]:
         p = r["phases_ms"]
         L.append(f"| {r['size']} | {r['air']} | {r['snow']} | {r['ms_per_step']:.2f} | {r['steps_per_s']:.0f} | "
                  f"{r['compile_s']:.1f} | {p.get('binning', 0):.2f} | {p.get('air', 0):.2f} | "
-                 f"{p.get('reaction', 0):.2f} | {p.get('snow', 0):.2f} | {r['peak_rss_mb']:.0f} |")
+                 f"{p.get('snow', 0):.2f} | {p.get('reaction', 0):.2f} | {p.get('sort', 0):.2f} | "
+                 f"{r['peak_rss_mb']:.0f} |")
     L += ["", "| flakes | snow phase ms | ns/flake |", "|---|---|---|"]
     L += [f"| {s['snow']} | {s['snow_phase_ms']:.2f} | {s['ns_per_flake']:.1f} |" for s in out["scaling"]]
     p = out["peers"]
@@ -165,7 +176,8 @@ def markdown(out):
           "| air particles | grid repulsion ms | O(N^2) repulsion ms |", "|---|---|---|"]
     L += [f"| {b['air']} | {b['grid_ms']:.2f} | {b['brute_ms']:.2f} |" for b in out["brute_force"]]
     L += ["", f"Memory: {out['bytes_per_flake_rss']:.0f} bytes per extra flake (peak RSS growth)."]
-    L += [f"Canvas 1280x720, {r['snow']} flakes: {r['canvas_ms']:.1f} ms" for r in out["render"]]
+    L += [f"Canvas 1280x720, {r['snow']} flakes: {r['canvas_ms']:.1f} ms with a still camera (the background "
+          f"is kept), {r['canvas_moving_camera_ms']:.1f} ms with the camera moving every frame" for r in out["render"]]
     return "\n".join(L) + "\n"
 
 

@@ -12,11 +12,6 @@ from .binning import Grid, wrap
 from .runtime import fill
 from .weights import w1, w2
 
-def repulsion_span(count: int) -> int:
-    return 2 if count >= SPAN2_FROM else 1
-
-
-SPAN2_FROM = 100_000  # air particles: span 1 measured faster at 55k (20 vs 23 ms), span 2 at 131k (33 vs 38)
 REPULSION_NS = 1000   # per free particle and step, ~216 candidates (for choosing serial loops)
 
 
@@ -51,9 +46,7 @@ class Air:
             fill(self.pos, layout.air_pos)
             fill(self.kind, layout.air_kind)
             fill(self.mask, layout.wind_mask)
-        # Repulsion, at r*: cells of half the reach (5x5x5 cells, ~125 candidates) or of the
-        # reach (3x3x3, ~216), whichever measured faster for the size (bench/speed.md).
-        self.grid = Grid(self.pos, self.count, self.size, self.re, periodic, span=repulsion_span(self.count))
+        self.grid = Grid(self.pos, self.count, self.size, self.re, periodic)       # repulsion, at r*
         # The snow's neighbours, at r^{n+1}: cells of the snow's reach give ~27 candidates, not ~216.
         self.fine = Grid(self.pos, self.count, self.size, cell_min, periodic)
 

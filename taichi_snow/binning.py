@@ -1,8 +1,7 @@
 """Dynamic grid binning: a stable counting sort of particles into a uniform grid.
 
 Every step: count particles per cell, exclusive scan, scatter ids. There is no per-cell
-capacity, so nothing overflows. Cells are at least reach / span wide, and a query looks `span`
-cells to each side; periodic axes wrap.
+capacity, so nothing overflows. Cells are at least `cell_min` wide; periodic axes wrap.
 `for_each_neighbor` is the one neighbour loop of the project: every interaction (repulsion,
 drag, collision, reaction) is a per-pair task handed to it.
 """
@@ -29,7 +28,7 @@ def wrap(x, length):
 class Grid:
     force_parallel = False    # tests: run the GPU's parallel scan and scatter on the CPU
 
-    def __init__(self, pos: ti.template(), count: int, size, reach: float, periodic, span: int = 1):
+    def __init__(self, pos: ti.template(), count: int, size, cell_min: float, periodic):
         """Bin the first `count` entries of the vector field `pos` over the box [0, size].
 
         Positions on periodic axes must already be wrapped into [0, size] (see `wrap`).
@@ -38,12 +37,11 @@ class Grid:
         self.count = count
         self.size = tuple(float(s) for s in size)
         self.periodic = tuple(bool(p) for p in periodic)
-        self.span = int(span)
         dims = []
         for s, p in zip(self.size, self.periodic):
-            n = max(1, int(math.floor(s * self.span / reach + 1e-9)))
-            if p and n < 2 * self.span + 1:
-                n = 1  # too few cells: the offsets would alias; one cell + minimum image
+            n = max(1, int(math.floor(s / cell_min + 1e-9)))
+            if p and n < 3:
+                n = 1  # with 1 or 2 cells the +-1 offsets would alias; one cell + minimum image
             dims.append(n)
         self.dims = tuple(dims)
         self.cell = tuple(s / n for s, n in zip(self.size, self.dims))
@@ -168,23 +166,19 @@ class Grid:
         """Call task(i, j, d, r, acc) for every binned j with |d| = r <= radius, d = pos[j] - p.
 
         d is the minimum-image displacement. The caller excludes j == i where it must.
-        radius must not exceed the grid's reach. The (2 span + 1)^2 columns of cells are visited
-        in a runtime loop (unrolling 27 cells made each kernel take ~5 s to compile); the cells
-        along z are contiguous, so one column is one
+        The 3x3 columns of cells are visited in a runtime loop (unrolling 27 cells made each
+        kernel take ~5 s to compile); the 3 cells along z are contiguous, so one column is one
         range of ids (two where it wraps across a periodic face). Each column's periodic image
         is applied to the query once, not to every candidate.
         """
-        S = ti.static(self.span)
-        W = ti.static(2 * self.span + 1)
         for a in ti.static(range(3)):
             if ti.static(self.periodic[a]):
                 p[a] = wrap(p[a], self.size[a])
         base = self.cell_coord(p)
         r2max = radius * radius
         nz = self.dims[2]
-        for o in range(W * W):
-            off = ti.Vector([o // W - S, o % W - S])
-            c = ti.Vector([base[0] + off[0], base[1] + off[1], 0])
+        for o in range(9):
+            c = base + ti.Vector([o // 3 - 1, o % 3 - 1, 0])
             q = p
             valid = True
             for a in ti.static(range(2)):
@@ -202,14 +196,14 @@ class Grid:
                     valid = False
             if valid:
                 row = (c[0] * self.dims[1] + c[1]) * nz
-                z0, z1 = base[2] - S, base[2] + S
+                z0, z1 = base[2] - 1, base[2] + 1
                 if ti.static(not self.periodic[2] or self.dims[2] == 1):
                     self._visit(i, q, r2max, row + ti.max(z0, 0), row + ti.min(z1, nz - 1), task, acc)
                 else:
                     if z0 < 0:
-                        self._visit(i, q + ti.Vector([0.0, 0.0, self.size[2]]), r2max, row + nz + z0, row + nz - 1, task, acc)
+                        self._visit(i, q + ti.Vector([0.0, 0.0, self.size[2]]), r2max, row + nz - 1, row + nz - 1, task, acc)
                         z0 = 0
                     if z1 >= nz:
-                        self._visit(i, q - ti.Vector([0.0, 0.0, self.size[2]]), r2max, row, row + z1 - nz, task, acc)
+                        self._visit(i, q - ti.Vector([0.0, 0.0, self.size[2]]), r2max, row, row, task, acc)
                         z1 = nz - 1
                     self._visit(i, q, r2max, row + z0, row + z1, task, acc)

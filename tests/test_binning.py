@@ -11,14 +11,13 @@ from taichi_snow.binning import SCAN_BLOCK, Grid
 from taichi_snow.runtime import fill
 
 MAXN = 256
-SPANS = (1, 2)
 
 
 @ti.data_oriented
 class Probe:
     """Collects, for each query point, the ids the grid reports within `radius`."""
 
-    def __init__(self, points, queries, size, radius, periodic, span=1):
+    def __init__(self, points, queries, size, radius, periodic):
         self.pos = ti.Vector.field(3, float, max(1, len(points)))
         self.q = ti.Vector.field(3, float, len(queries))
         self.found = ti.field(ti.i32, (len(queries), MAXN))
@@ -27,7 +26,7 @@ class Probe:
             fill(self.pos, points)
         fill(self.q, queries)
         self.radius = radius
-        self.grid = Grid(self.pos, len(points), size, radius, periodic, span)
+        self.grid = Grid(self.pos, len(points), size, radius, periodic)
 
     @ti.func
     def record(self, i, j, d, r, acc: ti.template()):
@@ -65,14 +64,8 @@ def brute(points, queries, size, radius, periodic):
 def check(points, queries, size, radius, periodic):
     points = np.asarray(points, np.float32).astype(np.float64).reshape(-1, 3)
     queries = np.asarray(queries, np.float32).astype(np.float64).reshape(-1, 3)
+    got = Probe(points, queries, size, radius, periodic).run()
     want = brute(points, queries, size, radius, periodic)
-    for span in SPANS:        # cells of the reach, and of half the reach
-        got = Probe(points, queries, size, radius, periodic, span).run()
-        agree(got, want, points, queries, size, radius, periodic)
-    return got
-
-
-def agree(got, want, points, queries, size, radius, periodic):
     # A pair exactly at the radius may round either way in f32; allow only those.
     for g, w, q in zip(got, want, queries):
         if g != w:
@@ -82,6 +75,7 @@ def agree(got, want, points, queries, size, radius, periodic):
                 if periodic[a]:
                     d[:, a] -= size[a] * np.round(d[:, a] / size[a])
             assert np.allclose(np.sqrt((d * d).sum(1)), radius, rtol=1e-5), (g, w)
+    return got
 
 
 def test_random_points_periodic():

@@ -103,3 +103,21 @@ def test_integrator_flag_and_divergence_exit_code(tmp_path):
     assert r.returncode == 0, r.stderr[-2000:]
     st = json.loads(r.stdout)
     assert st["finite"] and st["integrator"] == "stable" and st["substeps_mean"] > 10
+
+
+def test_bench_speed_quick_writes_its_table_json_and_plot(tmp_path):
+    """The speed bench runs end to end (small sizes) and reports finite, positive numbers; its
+    timings are not asserted, since the machine is shared."""
+    js, md, png = tmp_path / "s.json", tmp_path / "s.md", tmp_path / "s.png"
+    r = cli("bench", "speed", "--quick", "--json", js, "--md", md, "--plot", png, timeout=900)
+    assert r.returncode == 0, r.stderr[-3000:]
+    out = json.loads(js.read_text())
+    assert [s["snow"] for s in out["sizes"]] == [1000, 100_000]
+    times = [s["ms_per_step"] for s in out["sizes"]] + [s["ns_per_flake"] for s in out["scaling"]]
+    times += [out["peers"]["taichi_ms"], out["peers"]["numpy_scipy_ms"]]
+    times += [b[k] for b in out["brute_force"] for k in ("grid_ms", "brute_ms")]
+    times += [r[k] for r in out["render"] for k in ("canvas_ms", "canvas_moving_camera_ms")]
+    assert all(np.isfinite(t) and t > 0 for t in times)
+    assert {"air", "binning", "snow", "reaction", "sort"} <= set(out["sizes"][0]["phases_ms"])
+    assert "| paper | 1352 | 1000 |" in md.read_text()
+    assert png.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"

@@ -19,6 +19,10 @@ from ..weights import w1
 from .timing import machine, time_steps, write_outputs
 
 SCENES = Path(__file__).resolve().parents[2] / "scenes"
+# Timed after 10 s of simulated time. The air starts on a lattice with one particle per snow cell,
+# where the neighbour loops' branches are predictable; once it has left the lattice they are not,
+# and the loops run up to 1.5x slower. A user's run lives in that later state.
+WARM_STEPS = 240
 
 
 def sized(cells, snow):
@@ -81,6 +85,7 @@ def phases(sim, steps=10, repeats=5):
 
 def run(json_path=None, plot_path=None, md_path=None, quick=False, say=print):
     sizes = [("paper", (13, 8, 13), 1000), ("32x16x32 + 100k", (32, 16, 32), 100_000)]
+    warm = 24 if quick else WARM_STEPS
     if not quick:
         sizes += [("64x32x64 + 100k", (64, 32, 64), 100_000), ("64x32x64 + 300k", (64, 32, 64), 300_000),
                   ("64x32x64 + 1M", (64, 32, 64), 1_000_000)]
@@ -89,7 +94,7 @@ def run(json_path=None, plot_path=None, md_path=None, quick=False, say=print):
         sim = Simulation(sized(cells, snow))
         # whole sort periods, so that every repeat holds the same share of sorting
         steps = 13 * SORT_EVERY if snow <= 1000 else SORT_EVERY
-        compile_s, ms, runs = time_steps(sim, steps=steps, repeats=5)
+        compile_s, ms, runs = time_steps(sim, steps=steps, repeats=5, warmup=warm)
         ph = phases(sim, steps=SORT_EVERY)
         row = {"size": name, "air": int(len(sim.layout.air_pos)), "snow": snow, "ms_per_step": ms,
                "steps_per_s": 1000 / ms, "compile_s": compile_s, "phases_ms": ph, "peak_rss_mb": rss_mb()}
@@ -103,7 +108,7 @@ def run(json_path=None, plot_path=None, md_path=None, quick=False, say=print):
     scaling, rss = [], []
     for n in counts:
         sim = Simulation(sized(cells, n))
-        sim.step(2)
+        sim.step(warm)
         ph = phases(sim, steps=4)
         per = 1e6 * ph.get("snow", 0.0) / n          # ns per flake in the snow phase
         scaling.append({"snow": n, "snow_phase_ms": ph.get("snow", 0.0), "ns_per_flake": per,
@@ -114,7 +119,7 @@ def run(json_path=None, plot_path=None, md_path=None, quick=False, say=print):
     bytes_per_flake = (rss[-1] - rss[0]) * 2 ** 20 / (counts[-1] - counts[0])
     # peers at 131k air + 100k snow (16k air in quick mode)
     sim = Simulation(sized(cells, 100_000))
-    sim.step(2)
+    sim.step(warm)
     ours = median_ms(lambda: sim.step(1))
     snap = sim.snapshot()
     numpy_ms = median_ms(lambda: reference.paper_step(sim.scene, sim.layout, snap, sim.t), repeats=5)
@@ -124,7 +129,7 @@ def run(json_path=None, plot_path=None, md_path=None, quick=False, say=print):
     brute = []
     for c in [(13, 8, 13), (20, 12, 20), (26, 16, 26)]:
         s2 = Simulation(sized(c, 1000))
-        s2.step(2)
+        s2.step(warm)
         bf = BruteForce(s2)
         grid_ms = median_ms(lambda: (s2.air.grid.build(), s2.air.repulsion(s2.dt)))
         bf_ms = median_ms(lambda: bf.repulsion(s2.dt))
@@ -149,13 +154,15 @@ def run(json_path=None, plot_path=None, md_path=None, quick=False, say=print):
         render.append({"snow": n, "canvas_ms": ms, "canvas_moving_camera_ms": moving})
         s3.close()
         say(f"render: canvas 1280x720, {n} flakes: {ms:.1f} ms (camera moving: {moving:.1f} ms)")
-    out = {"machine": machine(), "arch": sim.arch, "sizes": rows, "scaling": scaling,
+    out = {"machine": machine(), "arch": sim.arch, "warm_steps": warm, "sizes": rows, "scaling": scaling,
            "bytes_per_flake_rss": bytes_per_flake, "peers": peers, "brute_force": brute, "render": render}
     return out, write_outputs(out, markdown(out), json_path, md_path, plot_path, plot)
 
 
 def markdown(out):
     L = [f"Machine: {out['machine']}, Taichi arch {out['arch']}", "",
+         f"Timed after {out['warm_steps']} steps of warm-up ({WARM_STEPS} = 10 s: the air has left its "
+         "starting lattice).",
          "ms/step is the fused step (one kernel per substep). The phase columns come from a profiling run",
          "that launches each phase alone and waits for it, so they add up to more than ms/step. snow is the",
          "drag pass, which also sums the reaction; reaction is applying those sums; sort is the counting",

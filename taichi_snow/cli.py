@@ -185,7 +185,7 @@ def cmd_bench(args) -> int:
     else:
         from .bench import speed
         _, table = speed.run(json_path=args.json, plot_path=args.plot, md_path=args.md, quick=args.quick,
-                             say=lambda m: print(m, file=sys.stderr))
+                             arch=args.arch, say=lambda m: print(m, file=sys.stderr))
         print(table)
     return 0
 
@@ -254,6 +254,8 @@ def build_parser() -> argparse.ArgumentParser:
     b.add_argument("--md", help="write the table as Markdown")
     b.add_argument("--seconds", type=float, default=20.0, help="trade: simulated seconds sampled per scene")
     b.add_argument("--quick", action="store_true", help="speed: smaller sizes only")
+    b.add_argument("--arch", default="cpu", choices=ARCH_CHOICES,
+                   help="speed: the Taichi backend (a GPU adds 10M flakes)")
     b.set_defaults(func=cmd_bench)
     return p
 

@@ -121,3 +121,23 @@ def test_bench_speed_quick_writes_its_table_json_and_plot(tmp_path):
     assert {"air", "binning", "snow", "reaction", "sort"} <= set(out["sizes"][0]["phases_ms"])
     assert "| paper | 1352 | 1000 |" in md.read_text()
     assert png.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+
+
+def test_vulkan_backend_runs_the_gpu_code_paths_and_agrees_with_the_cpu():
+    """`--arch vulkan` (in CI: lavapipe, Mesa's CPU Vulkan driver) runs the code a GPU runs: the
+    blocked parallel scan, the atomic scatter and atomic reaction sums, no serial loops. Its
+    statistics after 8 s of the building scene agree with the CPU backend's."""
+    runs = {}
+    for arch in ("cpu", "vulkan"):
+        r = cli("simulate", "scenes/building.yaml", "--steps", 192, "--arch", arch, "--json")
+        assert r.returncode == 0, r.stderr[-3000:]
+        runs[arch] = json.loads(r.stdout)
+    if runs["vulkan"]["arch"] != "vulkan":
+        pytest.skip("no Vulkan device here (apt-get install mesa-vulkan-drivers)")
+    cpu, vk = runs["cpu"], runs["vulkan"]
+    assert vk["finite"] and vk["features"] == cpu["features"] and vk["air_particles"] == cpu["air_particles"]
+    for k in (0, 1):                                   # drift and fall speed of the snow
+        assert vk["snow_mean_velocity"][k] == pytest.approx(cpu["snow_mean_velocity"][k], rel=0.05)
+    for k in ("snow_respawned_ground", "snow_respawned_collision"):
+        assert vk[k] == pytest.approx(cpu[k], rel=0.1, abs=3)
+    assert vk["air_max_speed"] == pytest.approx(cpu["air_max_speed"], rel=0.1)

@@ -83,15 +83,17 @@ def phases(sim, steps=10, repeats=5):
     return {k: statistics.median(o.get(k, 0.0) for o in out) for k in sorted(set().union(*out))}
 
 
-def run(json_path=None, plot_path=None, md_path=None, quick=False, say=print):
+def run(json_path=None, plot_path=None, md_path=None, quick=False, arch="cpu", say=print):
     sizes = [("paper", (13, 8, 13), 1000), ("32x16x32 + 100k", (32, 16, 32), 100_000)]
     warm = 24 if quick else WARM_STEPS
     if not quick:
         sizes += [("64x32x64 + 100k", (64, 32, 64), 100_000), ("64x32x64 + 300k", (64, 32, 64), 300_000),
                   ("64x32x64 + 1M", (64, 32, 64), 1_000_000)]
+        if arch != "cpu":
+            sizes += [("64x32x64 + 10M", (64, 32, 64), 10_000_000)]
     rows = []
     for name, cells, snow in sizes:
-        sim = Simulation(sized(cells, snow))
+        sim = Simulation(arch=arch, scene=sized(cells, snow))
         # whole sort periods, so that every repeat holds the same share of sorting
         steps = 13 * SORT_EVERY if snow <= 1000 else SORT_EVERY
         compile_s, ms, runs = time_steps(sim, steps=steps, repeats=5, warmup=warm)
@@ -107,7 +109,7 @@ def run(json_path=None, plot_path=None, md_path=None, quick=False, say=print):
     counts = [10_000, 30_000, 100_000] if quick else [10_000, 30_000, 100_000, 300_000, 1_000_000]
     scaling, rss = [], []
     for n in counts:
-        sim = Simulation(sized(cells, n))
+        sim = Simulation(arch=arch, scene=sized(cells, n))
         sim.step(warm)
         ph = phases(sim, steps=4)
         per = 1e6 * ph.get("snow", 0.0) / n          # ns per flake in the snow phase
@@ -118,7 +120,7 @@ def run(json_path=None, plot_path=None, md_path=None, quick=False, say=print):
         say(f"scaling: {n} flakes: snow phase {ph.get('snow', 0.0):.2f} ms = {per:.1f} ns/flake")
     bytes_per_flake = (rss[-1] - rss[0]) * 2 ** 20 / (counts[-1] - counts[0])
     # peers at 131k air + 100k snow (16k air in quick mode)
-    sim = Simulation(sized(cells, 100_000))
+    sim = Simulation(arch=arch, scene=sized(cells, 100_000))
     sim.step(warm)
     ours = median_ms(lambda: sim.step(1))
     snap = sim.snapshot()
@@ -128,7 +130,7 @@ def run(json_path=None, plot_path=None, md_path=None, quick=False, say=print):
     say(f"peers: taichi {ours:.1f} ms, numpy/scipy {numpy_ms:.1f} ms ({numpy_ms / ours:.0f}x)")
     brute = []
     for c in [(13, 8, 13), (20, 12, 20), (26, 16, 26)]:
-        s2 = Simulation(sized(c, 1000))
+        s2 = Simulation(arch=arch, scene=sized(c, 1000))
         s2.step(warm)
         bf = BruteForce(s2)
         grid_ms = median_ms(lambda: (s2.air.grid.build(), s2.air.repulsion(s2.dt)))
@@ -140,7 +142,7 @@ def run(json_path=None, plot_path=None, md_path=None, quick=False, say=print):
     from ..canvas import CanvasRenderer, RenderOptions
     render = []
     for n in (100_000, 1_000_000) if not quick else (100_000,):
-        s3 = Simulation(sized(cells, n))
+        s3 = Simulation(arch=arch, scene=sized(cells, n))
         s3.step(2)
         cr = CanvasRenderer(s3, 1280, 720)
         cam = Camera.for_scene(s3.scene)
@@ -154,7 +156,7 @@ def run(json_path=None, plot_path=None, md_path=None, quick=False, say=print):
         render.append({"snow": n, "canvas_ms": ms, "canvas_moving_camera_ms": moving})
         s3.close()
         say(f"render: canvas 1280x720, {n} flakes: {ms:.1f} ms (camera moving: {moving:.1f} ms)")
-    out = {"machine": machine(), "arch": sim.arch, "warm_steps": warm, "sizes": rows, "scaling": scaling,
+    out = {"machine": machine(sim.arch), "arch": sim.arch, "warm_steps": warm, "sizes": rows, "scaling": scaling,
            "bytes_per_flake_rss": bytes_per_flake, "peers": peers, "brute_force": brute, "render": render}
     return out, write_outputs(out, markdown(out), json_path, md_path, plot_path, plot)
 

@@ -8,7 +8,20 @@ from pathlib import Path
 import taichi as ti
 
 
-def machine() -> str:
+def gpu_name(arch: str) -> str:
+    """The card's name where nvidia-smi can tell it, else the arch."""
+    import subprocess
+    try:
+        r = subprocess.run(["nvidia-smi", "--query-gpu=name", "--format=csv,noheader"], capture_output=True,
+                           text=True, timeout=10)
+        if r.returncode == 0 and r.stdout.strip():
+            return r.stdout.strip().splitlines()[0]
+    except (OSError, subprocess.SubprocessError):
+        pass
+    return arch
+
+
+def machine(arch: str = "x64") -> str:
     cpu = platform.processor() or platform.machine()
     try:
         with open("/proc/cpuinfo") as f:
@@ -19,7 +32,8 @@ def machine() -> str:
     except OSError:
         pass
     import os
-    return f"{cpu}, {os.cpu_count()} cores, {platform.system()}"
+    host = f"{cpu}, {os.cpu_count()} cores, {platform.system()}"
+    return host if arch in ("x64", "arm64") else f"{gpu_name(arch)} ({arch}) on {host}"
 
 
 def time_steps(sim, steps=20, repeats=5, warmup=3):

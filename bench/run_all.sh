@@ -6,3 +6,5 @@ taichi-snow bench trade --json bench/trade.json --plot bench/trade.png --md benc
 taichi-snow bench stability --json bench/stability.json --plot bench/stability.png
 taichi-snow bench features --json bench/features.json --md bench/features.md
 taichi-snow bench speed --json bench/speed.json --plot bench/speed.png --md bench/speed.md
+# The GPU code paths on Mesa's CPU Vulkan driver (lavapipe); its times say nothing about a real GPU.
+taichi-snow bench speed --quick --arch vulkan --json bench/speed_vulkan_lavapipe.json --md bench/speed_vulkan_lavapipe.md

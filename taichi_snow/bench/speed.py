@@ -10,7 +10,7 @@ from pathlib import Path
 import numpy as np
 import taichi as ti
 
-from .. import reference
+from .. import reference, runtime
 from ..camera import Camera
 from ..scene import Scene
 from ..simulation import Simulation
@@ -61,6 +61,29 @@ class BruteForce:
             a.du[i] = dt * acc
 
 
+@ti.kernel
+def _empty():
+    pass
+
+
+@ti.kernel
+def _loop(x: ti.template(), serialize: ti.template()):
+    ti.loop_config(serialize=serialize)
+    for i in range(x.shape[0]):
+        x[i] += 1.0
+
+
+def launch_costs(items=1352, calls=300):
+    """Microseconds per call: an empty kernel, and a loop over `items` run in parallel or serially
+    (why small loops run serially: runtime.serial)."""
+    x = ti.field(float, items)
+    out = {}
+    for name, fn in (("empty_kernel_us", _empty), ("parallel_loop_us", lambda: _loop(x, False)),
+                     ("serial_loop_us", lambda: _loop(x, True))):
+        out[name] = 1000 * median_ms(lambda: [fn() for _ in range(calls)], repeats=5) / calls
+    return out
+
+
 def median_ms(fn, repeats=5):
     fn()
     ti.sync()
@@ -91,6 +114,9 @@ def run(json_path=None, plot_path=None, md_path=None, quick=False, arch="cpu", s
                   ("64x32x64 + 1M", (64, 32, 64), 1_000_000)]
         if arch != "cpu":
             sizes += [("64x32x64 + 10M", (64, 32, 64), 10_000_000)]
+    runtime.ensure(arch)
+    launch = launch_costs()
+    say("launch: " + ", ".join(f"{k} {v:.1f}" for k, v in launch.items()))
     rows = []
     for name, cells, snow in sizes:
         sim = Simulation(arch=arch, scene=sized(cells, snow))
@@ -156,7 +182,7 @@ def run(json_path=None, plot_path=None, md_path=None, quick=False, arch="cpu", s
         render.append({"snow": n, "canvas_ms": ms, "canvas_moving_camera_ms": moving})
         s3.close()
         say(f"render: canvas 1280x720, {n} flakes: {ms:.1f} ms (camera moving: {moving:.1f} ms)")
-    out = {"machine": machine(sim.arch), "arch": sim.arch, "warm_steps": warm, "sizes": rows, "scaling": scaling,
+    out = {"machine": machine(sim.arch), "arch": sim.arch, "warm_steps": warm, "launch": launch, "sizes": rows, "scaling": scaling,
            "bytes_per_flake_rss": bytes_per_flake, "peers": peers, "brute_force": brute, "render": render}
     return out, write_outputs(out, markdown(out), json_path, md_path, plot_path, plot)
 
@@ -177,6 +203,9 @@ def markdown(out):
                  f"{r['compile_s']:.1f} | {p.get('binning', 0):.2f} | {p.get('air', 0):.2f} | "
                  f"{p.get('snow', 0):.2f} | {p.get('reaction', 0):.2f} | {p.get('sort', 0):.2f} | "
                  f"{r['peak_rss_mb']:.0f} |")
+    la = out["launch"]
+    L += ["", f"Launch, per call with 1352 items: an empty kernel {la['empty_kernel_us']:.0f} us, a parallel loop "
+          f"{la['parallel_loop_us']:.0f} us, the same loop serial {la['serial_loop_us']:.0f} us."]
     L += ["", "| flakes | snow phase ms | ns/flake |", "|---|---|---|"]
     L += [f"| {s['snow']} | {s['snow_phase_ms']:.2f} | {s['ns_per_flake']:.1f} |" for s in out["scaling"]]
     p = out["peers"]

@@ -20,6 +20,7 @@ from .weights import w2
 
 GRAVITY = 9.81
 SORT_EVERY = 16     # steps between counting sorts of the flakes (see bench/speed.md)
+DRAG_NS = 150       # per flake and step, ~27 air candidates (for choosing serial loops)
 CPU_BLOCK = 512     # the smallest block of iterations Taichi's CPU backend gives one thread
 
 
@@ -57,7 +58,7 @@ class Snow:
         self.collides = "collision" in features
         self.reacts = "reaction" in features
         self.stable = scene.time.integrator == "stable"   # exact drag and reaction
-        self.serial = runtime.serial(self.count, 150)      # ~27 air candidates per flake
+        self.serial = runtime.serial(self.count, DRAG_NS)
         n = max(1, self.count)
         self.pos = runtime.vector(3, float, n)
         self.vel = runtime.vector(3, float, n)

@@ -47,6 +47,14 @@ class Air:
             fill(self.kind, layout.air_kind)
             fill(self.mask, layout.wind_mask)
         self.grid = Grid(self.pos, self.count, self.size, self.re, periodic)       # repulsion, at r*
+        # The repulsion meets each pair once (Newton's third law), from every particle, fixed ones
+        # too; what a pair gives the other particle is summed per chunk of owners (each chunk run
+        # serially on the CPU: no float atomics, a fixed order), or with atomics on a GPU.
+        self.atomic = not runtime.on_cpu()
+        self.chunks = 1 if (self.atomic or self.serial_pairs) else runtime.chunks()
+        self.chunk_len = -(-n // self.chunks)
+        self.du_c = runtime.vector(3, float, (self.chunks, max(1, self.n_free)))
+        self.serial_reduce = runtime.serial(self.n_free * self.chunks)
         # The snow's neighbours, at r^{n+1}: cells of the snow's reach give ~27 candidates, not ~216.
         self.fine = Grid(self.pos, self.count, self.size, cell_min, periodic)
 
@@ -88,22 +96,53 @@ class Air:
 
     @ti.func
     def repulsion_pair(self, i, j, d, r, acc: ti.template()):
+        """The pair (i, j), met once: f on i, -f on j (the sum in (2.8), and the viscosity)."""
         if j != i:
+            f = ti.Vector([0.0, 0.0, 0.0])
             if ti.static(self.stable):
-                acc += -self.alpha[None] * d * w1(ti.max(r, self.r_floor), self.re)
+                f = -self.alpha[None] * d * w1(ti.max(r, self.r_floor), self.re)
             else:
-                acc += -self.alpha[None] * d * w1(r, self.re)   # the sum in (2.8)
+                f = -self.alpha[None] * d * w1(r, self.re)
             if ti.static(self.viscous):
-                acc += self.nu / self.sigma * (self.vel[j] - self.vel[i]) * w2(r, self.re)
+                f += self.nu / self.sigma * (self.vel[j] - self.vel[i]) * w2(r, self.re)
+            acc += f
+            if j < self.n_free:
+                self._add(i // self.chunk_len, j, -f)
+
+    @ti.func
+    def _add(self, c, j, v):
+        if ti.static(self.atomic):
+            ti.atomic_add(self.du_c[0, j], v)
+        else:                                   # only chunk c's serial run writes here
+            self.du_c[c, j] = self.du_c[c, j] + v
+
+    @ti.func
+    def _owner(self, a):
+        acc = ti.Vector([0.0, 0.0, 0.0])
+        self.grid.for_each_pair_once(a, self.pos[a], self.re, self.repulsion_pair, acc)
+        if a < self.n_free:
+            self._add(a // self.chunk_len, a, acc)
 
     @ti.func
     def _repulsion(self, dt):
         """(2.8) u-hat_i = dt * sum_j -alpha (r*_j - r*_i) w1(|r*_j - r*_i|)."""
-        ti.loop_config(serialize=self.serial_pairs)
+        if ti.static(self.chunks > 1):
+            for v in range(self.chunks * runtime.CPU_BLOCK):   # chunk c runs at iteration c * 512
+                if v % runtime.CPU_BLOCK == 0:
+                    c = v // runtime.CPU_BLOCK
+                    for a in range(c * self.chunk_len, ti.min((c + 1) * self.chunk_len, self.count)):
+                        self._owner(a)
+        else:
+            ti.loop_config(serialize=self.serial_pairs)
+            for a in range(self.count):
+                self._owner(a)
+        ti.loop_config(serialize=self.serial_reduce)
         for i in range(self.n_free):
-            acc = ti.Vector([0.0, 0.0, 0.0])
-            self.grid.for_each_neighbor(i, self.pos[i], self.re, self.repulsion_pair, acc)
-            self.du[i] = dt * acc
+            s = ti.Vector([0.0, 0.0, 0.0])
+            for c in range(self.chunks):
+                s += self.du_c[c, i]
+                self.du_c[c, i] = ti.Vector([0.0, 0.0, 0.0])
+            self.du[i] = dt * s
 
     @ti.func
     def _correct(self, dt):

@@ -149,8 +149,9 @@ class Grid:
         self.cell_start[self.n_cells] = self.block_start[self.n_blocks]
 
     @ti.func
-    def _visit(self, i, q, r2max, first, last, task: ti.template(), acc: ti.template()):
-        """Visit the particles of the cells first..last (contiguous in memory), d = pos[j] - q."""
+    def _visit(self, i, q, r2max, first, last, task: ti.template(), acc: ti.template(), after: ti.template()):
+        """Visit the particles of the cells first..last (contiguous in memory), d = pos[j] - q;
+        with `after`, only those with j > i."""
         for k in range(self.cell_start[first], self.cell_start[last + 1]):
             j = self.ids[k]
             d = self.pos[j] - q
@@ -158,12 +159,25 @@ class Grid:
                 if ti.static(self.periodic[a] and self.dims[a] == 1):
                     d[a] -= self.size[a] * ti.round(d[a] / self.size[a])
             r2 = d.dot(d)
-            if r2 <= r2max:
+            if r2 <= r2max and (not ti.static(after) or j > i):
                 task(i, j, d, ti.sqrt(r2), acc)
 
     @ti.func
     def for_each_neighbor(self, i, p, radius, task: ti.template(), acc: ti.template()):
-        """Call task(i, j, d, r, acc) for every binned j with |d| = r <= radius, d = pos[j] - p.
+        """Call task(i, j, d, r, acc) for every binned j with |d| = r <= radius, d = pos[j] - p."""
+        self._neighbors(i, p, radius, task, acc, False)
+
+    @ti.func
+    def for_each_pair_once(self, i, p, radius, task: ti.template(), acc: ti.template()):
+        """As for_each_neighbor from binned particle i at p, but over half the stencil: the 4
+        columns after the centre one, the next cell up the centre column, and in i's own cell
+        only j > i. Run from every binned particle, it meets each pair within radius once, so
+        a symmetric interaction (Newton's third law) does half the work."""
+        self._neighbors(i, p, radius, task, acc, True)
+
+    @ti.func
+    def _neighbors(self, i, p, radius, task: ti.template(), acc: ti.template(), half: ti.template()):
+        """The neighbour loop.
 
         d is the minimum-image displacement. The caller excludes j == i where it must.
         The 3x3 columns of cells are visited in a runtime loop (unrolling 27 cells made each
@@ -177,7 +191,7 @@ class Grid:
         base = self.cell_coord(p)
         r2max = radius * radius
         nz = self.dims[2]
-        for o in range(9):
+        for o in range(ti.static(4 if half else 0), 9):
             c = base + ti.Vector([o // 3 - 1, o % 3 - 1, 0])
             q = p
             valid = True
@@ -197,13 +211,22 @@ class Grid:
             if valid:
                 row = (c[0] * self.dims[1] + c[1]) * nz
                 z0, z1 = base[2] - 1, base[2] + 1
+                if ti.static(half):
+                    if o == 4:                      # the centre column: own cell (j > i), next cell
+                        self._visit(i, q, r2max, row + base[2], row + base[2], task, acc, True)
+                        z0 = base[2] + 1
+                        if ti.static(self.periodic[2] and self.dims[2] == 1):
+                            z0 = nz                 # one cell along z: nothing more
                 if ti.static(not self.periodic[2] or self.dims[2] == 1):
-                    self._visit(i, q, r2max, row + ti.max(z0, 0), row + ti.min(z1, nz - 1), task, acc)
+                    z0, z1 = ti.max(z0, 0), ti.min(z1, nz - 1)
+                    if z0 <= z1:
+                        self._visit(i, q, r2max, row + z0, row + z1, task, acc, False)
                 else:
                     if z0 < 0:
-                        self._visit(i, q + ti.Vector([0.0, 0.0, self.size[2]]), r2max, row + nz - 1, row + nz - 1, task, acc)
+                        self._visit(i, q + ti.Vector([0.0, 0.0, self.size[2]]), r2max, row + nz - 1, row + nz - 1, task, acc, False)
                         z0 = 0
                     if z1 >= nz:
-                        self._visit(i, q - ti.Vector([0.0, 0.0, self.size[2]]), r2max, row, row, task, acc)
+                        self._visit(i, q - ti.Vector([0.0, 0.0, self.size[2]]), r2max, row, row, task, acc, False)
                         z1 = nz - 1
-                    self._visit(i, q, r2max, row + z0, row + z1, task, acc)
+                    if z0 <= z1:
+                        self._visit(i, q, r2max, row + z0, row + z1, task, acc, False)

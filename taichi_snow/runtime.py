@@ -55,6 +55,11 @@ def serial(items: int, ns_per_item: float = 10.0) -> bool:
     return on_cpu() and items * ns_per_item < 2 * PARALLEL_LAUNCH_NS
 
 
+# Taichi's CPU range-for hands a thread blocks of >= 512 iterations (loop_config's block_dim is not
+# used there), so a loop meant to run `chunks` serial runs in parallel puts run c at iteration c * 512.
+CPU_BLOCK = 512
+
+
 def chunks() -> int:
     """How many runs of work a CPU loop is cut into where each run must be serial: enough to
     keep every core busy, and fixed for a machine, so that results are the same run to run."""

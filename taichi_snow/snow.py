@@ -21,7 +21,6 @@ from .weights import w2
 GRAVITY = 9.81
 SORT_EVERY = 16     # steps between counting sorts of the flakes (see bench/speed.md)
 DRAG_NS = 150       # per flake and step, ~27 air candidates (for choosing serial loops)
-CPU_BLOCK = 512     # the smallest block of iterations Taichi's CPU backend gives one thread
 
 
 def still_air_sigma(scene) -> float:
@@ -148,11 +147,9 @@ class Snow:
         if self.b[None] > 0:
             vy0 = -GRAVITY / (self.b[None] * self.sigma)
         if ti.static(self.chunks > 1):
-            # Taichi's CPU range-for hands a thread blocks of >= 512 iterations (loop_config's
-            # block_dim is not used there), so chunk c is run, serially, by iteration c * 512.
-            for v in range(self.chunks * CPU_BLOCK):
-                if v % CPU_BLOCK == 0:
-                    c = v // CPU_BLOCK
+            for v in range(self.chunks * runtime.CPU_BLOCK):   # chunk c runs at iteration c * 512
+                if v % runtime.CPU_BLOCK == 0:
+                    c = v // runtime.CPU_BLOCK
                     for i in range(c * self.chunk_len, ti.min((c + 1) * self.chunk_len, self.count)):
                         self.flake(i, step, dt, vy0)
         else:

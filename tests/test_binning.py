@@ -168,6 +168,64 @@ def test_parallel_scan_and_scatter_bin_like_the_serial_ones(monkeypatch):
     assert binned[0][0][-1] == len(pts)
 
 
+@ti.data_oriented
+class PairProbe:
+    """Collects, from every binned particle, the pairs for_each_pair_once reports."""
+
+    def __init__(self, points, size, radius, periodic):
+        n = len(points)
+        self.pos = ti.Vector.field(3, float, n)
+        fill(self.pos, points)
+        self.found = ti.field(ti.i32, (n, MAXN))
+        self.n = ti.field(ti.i32, n)
+        self.radius = radius
+        self.grid = Grid(self.pos, n, size, radius, periodic)
+
+    @ti.func
+    def record(self, i, j, d, r, acc: ti.template()):
+        if j != i:
+            k = ti.atomic_add(self.n[i], 1)
+            if k < MAXN:
+                self.found[i, k] = j
+
+    @ti.kernel
+    def query(self):
+        for i in self.pos:
+            dummy = 0
+            self.grid.for_each_pair_once(i, self.pos[i], self.radius, self.record, dummy)
+
+    def pairs(self):
+        self.grid.build()
+        self.query()
+        n, f = self.n.to_numpy(), self.found.to_numpy()
+        assert n.max(initial=0) <= MAXN
+        return [tuple(sorted((i, int(j)))) for i in range(len(n)) for j in f[i, : n[i]]]
+
+
+@pytest.mark.parametrize("size,periodic,radius", [
+    ((20.0, 12.0, 16.0), (True, False, True), 3.0),
+    ((12.0, 12.0, 9.0), (True, True, True), 2.9),        # 3 cells a side: +1 and -1 are distinct
+    ((12.0, 12.0, 3.0), (True, False, True), 2.0),       # one cell along z: minimum image
+    ((10.0, 7.0, 9.0), (False, False, False), 1.7)])
+def test_pairs_once_meets_every_pair_exactly_once(size, periodic, radius):
+    rng = np.random.default_rng(7)
+    pts = (rng.random((300, 3)) * size).astype(np.float32).astype(np.float64)
+    pts[:20] = pts[0]                                     # a crowded cell
+    got = PairProbe(pts, size, radius, periodic).pairs()
+    assert len(got) == len(set(got))                       # no pair twice
+    want = set()
+    for i, row in enumerate(brute(pts, pts, size, radius, periodic)):
+        want |= {(i, j) for j in row if j > i}
+    diff = set(got) ^ want
+    for i, j in diff:                                      # only pairs at the radius may differ
+        d = pts[j] - pts[i]
+        for a in range(3):
+            if periodic[a]:
+                d[a] -= size[a] * np.round(d[a] / size[a])
+        assert np.isclose(np.linalg.norm(d), radius, rtol=1e-5), (i, j)
+    assert len(want) > 300
+
+
 @pytest.mark.skipif(os.environ.get("TAICHI_SNOW_DEBUG") == "1", reason="already in debug mode")
 def test_binning_again_in_debug_mode():
     """Release mode corrupts memory silently on an out-of-bounds write; debug mode checks."""

@@ -17,6 +17,8 @@ REPULSION_NS = 1000   # per free particle and step, ~216 candidates (for choosin
 
 @ti.data_oriented
 class Air:
+    force_atomic = False      # tests: run the GPU's atomic repulsion sums on the CPU
+
     def __init__(self, scene, layout, wind, cell_min: float, periodic):
         self.count = len(layout.air_pos)
         self.n_free = layout.n_free
@@ -50,7 +52,7 @@ class Air:
         # The repulsion meets each pair once (Newton's third law), from every particle, fixed ones
         # too; what a pair gives the other particle is summed per chunk of owners (each chunk run
         # serially on the CPU: no float atomics, a fixed order), or with atomics on a GPU.
-        self.atomic = not runtime.on_cpu()
+        self.atomic = Air.force_atomic or not runtime.on_cpu()
         self.chunks = 1 if (self.atomic or self.serial_pairs) else runtime.chunks()
         self.chunk_len = -(-n // self.chunks)
         self.du_c = runtime.vector(3, float, (self.chunks, max(1, self.n_free)))

@@ -3,6 +3,7 @@ import numpy as np
 import pytest
 
 from taichi_snow import Scene, Simulation, metrics
+from taichi_snow.air import Air
 from taichi_snow.binning import Grid
 from taichi_snow.lattice import path_point
 from taichi_snow.snow import GRAVITY, SORT_EVERY, Snow, drag_coefficient, still_air_sigma
@@ -199,7 +200,8 @@ def test_reaction_sums_agree_between_cpu_chunks_and_gpu_atomics(scene_path, monk
 
 
 def test_gpu_code_paths_run_on_the_cpu_give_the_cpu_statistics(scene_path, monkeypatch):
-    """The GPU configuration (parallel scan and atomic scatter in the binning, atomic reaction sums)
+    """The GPU configuration (parallel scan and atomic scatter in the binning, atomic repulsion and
+    reaction sums)
     run on the CPU: over 8 s of the building scene the snow's fall speed and drift, and the air's
     mean wind, agree with the CPU path's. Float sums in another order make the runs part ways, so
     the agreement is statistical."""
@@ -208,8 +210,9 @@ def test_gpu_code_paths_run_on_the_cpu_give_the_cpu_statistics(scene_path, monke
     for gpu in (False, True):
         monkeypatch.setattr(Grid, "force_parallel", gpu)
         monkeypatch.setattr(Snow, "force_atomic", gpu)
+        monkeypatch.setattr(Air, "force_atomic", gpu)
         with Simulation(scene) as sim:
-            assert sim.air.grid.parallel == gpu and sim.snow.atomic == gpu
+            assert sim.air.grid.parallel == gpu and sim.snow.atomic == gpu and sim.air.atomic == gpu
             snaps = run_snapshots(sim, 96, 8, 12)
         free = [s["air_kind"] == 0 for s in snaps]
         out.append((np.mean([metrics.fall_speed(s, 4, 28) for s in snaps]),

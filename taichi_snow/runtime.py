@@ -40,9 +40,9 @@ def ensure(arch: str = "cpu", precision: str = "f32") -> None:
     _current = key
 
 
-# A parallel loop costs ~75 us to hand to the CPU thread pool on the 2-core CI machine, and a
-# serial one ~1 us (measured with 1352 items: 90 us against 15 us per kernel). Small loops run
-# serially; the work estimate is items x ns per item.
+# A kernel with one parallel loop over 1352 items costs ~80 us a call on the 2-core development
+# machine, the same loop serial ~13 us, an empty kernel ~10 us (bench speed's launch line): the
+# thread pool's start dominates small loops, so they run serially. Work = items x ns per item.
 PARALLEL_LAUNCH_NS = 75_000
 
 

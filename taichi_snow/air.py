@@ -12,7 +12,7 @@ from .binning import Grid, wrap
 from .runtime import fill
 from .weights import w1, w2
 
-REPULSION_NS = 1000   # per free particle and step, ~216 candidates (for choosing serial loops)
+REPULSION_NS = 1000   # per particle and step, ~108 candidates over the half stencil (for serial loops)
 
 
 @ti.data_oriented

@@ -38,7 +38,11 @@ class Probe:
     def query(self):
         for i in self.q:
             dummy = 0
-            self.grid.for_each_neighbor(i, self.q[i], self.radius, self.record, dummy)
+            self.look(i, dummy)
+
+    @ti.func
+    def look(self, i, dummy: ti.template()):
+        self.grid.for_each_neighbor(i, self.q[i], self.radius, self.record, dummy)
 
     def run(self):
         self.grid.build()
@@ -169,37 +173,18 @@ def test_parallel_scan_and_scatter_bin_like_the_serial_ones(monkeypatch):
 
 
 @ti.data_oriented
-class PairProbe:
-    """Collects, from every binned particle, the pairs for_each_pair_once reports."""
+class PairProbe(Probe):
+    """From every binned particle, the pairs for_each_pair_once reports (never j == i)."""
 
     def __init__(self, points, size, radius, periodic):
-        n = len(points)
-        self.pos = ti.Vector.field(3, float, n)
-        fill(self.pos, points)
-        self.found = ti.field(ti.i32, (n, MAXN))
-        self.n = ti.field(ti.i32, n)
-        self.radius = radius
-        self.grid = Grid(self.pos, n, size, radius, periodic)
+        super().__init__(points, points, size, radius, periodic)
 
     @ti.func
-    def record(self, i, j, d, r, acc: ti.template()):
-        if j != i:
-            k = ti.atomic_add(self.n[i], 1)
-            if k < MAXN:
-                self.found[i, k] = j
-
-    @ti.kernel
-    def query(self):
-        for i in self.pos:
-            dummy = 0
-            self.grid.for_each_pair_once(i, self.pos[i], self.radius, self.record, dummy)
+    def look(self, i, dummy: ti.template()):
+        self.grid.for_each_pair_once(i, self.q[i], self.radius, self.record, dummy)
 
     def pairs(self):
-        self.grid.build()
-        self.query()
-        n, f = self.n.to_numpy(), self.found.to_numpy()
-        assert n.max(initial=0) <= MAXN
-        return [tuple(sorted((i, int(j)))) for i in range(len(n)) for j in f[i, : n[i]]]
+        return [tuple(sorted((i, j))) for i, row in enumerate(self.run()) for j in row]
 
 
 @pytest.mark.parametrize("size,periodic,radius", [

@@ -79,8 +79,12 @@ class Simulation:
         self.close()
 
     # -- the time step ------------------------------------------------------------------------
+    def _start_marks(self):
+        ti.sync()
+        self._last_mark = time.perf_counter()
+
     def _mark(self, phase):
-        """Charge the time since the last mark to phase, in self.profile."""
+        """Charge the time since the last mark (or _start_marks) to phase, in self.profile."""
         ti.sync()
         now = time.perf_counter()
         self.profile[phase] = self.profile.get(phase, 0.0) + now - self._last_mark
@@ -113,8 +117,7 @@ class Simulation:
     def _profiled_substep(self, dt):
         """The phases launched one by one, with the time of each charged to self.profile."""
         air, snow = self.air, self.snow
-        ti.sync()
-        self._last_mark = time.perf_counter()
+        self._start_marks()
         if air is not None:
             air.forcing(self.t, dt)                     # 1. (2.6), (2.7)
             if self.movers is not None:
@@ -131,7 +134,7 @@ class Simulation:
         if snow.count:
             snow.advance(self.substeps_taken + self._sub, dt)   # 3. (2.11), (2.12), sums of (2.13)
             self._mark("snow")
-            if snow.rbuf is not None:
+            if snow.sums_reaction:
                 snow.reaction(dt)                        # 4. (2.13), applied in the next step
                 self._mark("reaction")
         self.t += dt
@@ -163,8 +166,7 @@ class Simulation:
         for _ in range(int(n)):
             if self.steps_done % SORT_EVERY == 0:
                 if self.profile is not None:
-                    ti.sync()
-                    self._last_mark = time.perf_counter()
+                    self._start_marks()
                 self.snow.sort()                         # flakes in cell order, for locality
                 if self.profile is not None:
                     self._mark("sort")

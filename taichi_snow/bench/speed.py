@@ -2,6 +2,7 @@
 
 Every number is a median of at least 5 repeats after warm-up; compilation is reported apart.
 """
+import itertools
 import resource
 import statistics
 import time
@@ -177,8 +178,8 @@ def run(json_path=None, plot_path=None, md_path=None, quick=False, arch="cpu", s
         ms = median_ms(lambda: cr.render(cam, RenderOptions()))       # the background is kept
         other = Camera.for_scene(s3.scene)
         other.position, other.lookat = cam.position * [1.02, 1.0, 1.0], cam.lookat
-        cams = [cam, other]
-        moving = median_ms(lambda: cr.render(cams.reverse() or cams[0], RenderOptions()))   # redrawn
+        frames = itertools.cycle([other, cam])          # a new camera every frame: redrawn
+        moving = median_ms(lambda: cr.render(next(frames), RenderOptions()))
         render.append({"snow": n, "canvas_ms": ms, "canvas_moving_camera_ms": moving})
         s3.close()
         say(f"render: canvas 1280x720, {n} flakes: {ms:.1f} ms (camera moving: {moving:.1f} ms)")

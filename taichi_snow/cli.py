@@ -104,8 +104,7 @@ def _positive(text):
 
 
 def default_scene() -> str:
-    here = Path("scenes/building.yaml")
-    return str(here if here.exists() else Path(__file__).resolve().parents[1] / "scenes" / "building.yaml")
+    return str(Path(__file__).resolve().parent / "scenes" / "building.yaml")
 
 
 def _options(args):
@@ -241,7 +240,7 @@ def build_parser() -> argparse.ArgumentParser:
     view_flags(d)
     d.set_defaults(func=cmd_render)
     c = sub.add_parser("screenshots", help="regenerate screenshots/<scene>.png for every scene")
-    c.add_argument("--scenes", default="scenes")
+    c.add_argument("--scenes", default=str(Path(__file__).resolve().parent / "scenes"))
     c.add_argument("--dir", default="screenshots")
     c.add_argument("--frames", type=int, default=HEADLESS_FRAMES)
     c.add_argument("--renderer", choices=["auto", "ggui", "canvas"], default="auto")

@@ -6,7 +6,7 @@ import pytest
 from taichi_snow import runtime
 
 ROOT = pathlib.Path(__file__).resolve().parents[1]
-SCENES = ROOT / "scenes"
+SCENES = ROOT / "taichi_snow" / "scenes"
 
 
 def pytest_configure(config):

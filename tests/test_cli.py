@@ -19,19 +19,19 @@ def cli(*args, timeout=600):
 
 @pytest.mark.parametrize("name", ["calm", "global_wind", "local_wind", "building", "mover", "sealed"])
 def test_check_every_scene(name):
-    r = cli("check", f"scenes/{name}.yaml")
+    r = cli("check", f"taichi_snow/scenes/{name}.yaml")
     assert r.returncode == 0, r.stderr
     assert "air particles:" in r.stdout and "snow particles: 1000" in r.stdout and "52 x 32 x 52 m" in r.stdout
 
 
 def test_check_summary_counts_building():
-    r = cli("check", "scenes/building.yaml")
+    r = cli("check", "taichi_snow/scenes/building.yaml")
     assert "building 25" in r.stdout and "buildings" in r.stdout
 
 
 def test_simulate_json_is_one_object_with_the_contract_keys(tmp_path):
     out = tmp_path / "state.npz"
-    r = cli("simulate", "scenes/building.yaml", "--steps", 30, "--json", "--out", out)
+    r = cli("simulate", "taichi_snow/scenes/building.yaml", "--steps", 30, "--json", "--out", out)
     assert r.returncode == 0, r.stderr
     stats = json.loads(r.stdout)          # exactly one JSON object, nothing else on stdout
     assert KEYS <= set(stats)
@@ -68,18 +68,18 @@ def test_bad_scene_exits_2_with_one_line(tmp_path, command, fname):
 def test_quality_preset_applies_the_measured_point():
     from taichi_snow import Scene, Simulation
     from taichi_snow.presets import PRESETS
-    sc = Scene.load(ROOT / "scenes" / "building.yaml").replace(quality="accurate")
+    sc = Scene.load(ROOT / "taichi_snow" / "scenes" / "building.yaml").replace(quality="accurate")
     sim = Simulation(sc)
     assert "2 m" in PRESETS["accurate"] and sim.scene.domain.spacing == 2.0
     assert sim.scene.domain.cells == (26, 16, 26) and np.allclose(sim.scene.domain.size, [52, 32, 52])
     assert sim.scene.time.integrator == "stable"
-    fast = Simulation(Scene.load(ROOT / "scenes" / "building.yaml").replace(quality="fast"))
+    fast = Simulation(Scene.load(ROOT / "taichi_snow" / "scenes" / "building.yaml").replace(quality="fast"))
     assert fast.scene.domain.spacing == 4.0 and fast.scene.time.integrator == "paper"
 
 
 @pytest.mark.parametrize("budget,expect", [(1e-3, "nothing measured fits"), (1e6, "picked")])
 def test_budget_picks_a_measured_configuration(budget, expect):
-    r = cli("simulate", "scenes/calm.yaml", "--steps", 3, "--json", "--budget-ms", budget)
+    r = cli("simulate", "taichi_snow/scenes/calm.yaml", "--steps", 3, "--json", "--budget-ms", budget)
     assert r.returncode == 0, r.stderr[-2000:]
     assert expect in r.stderr and "picked" in r.stderr
     assert json.loads(r.stdout)["finite"]
@@ -129,7 +129,7 @@ def test_vulkan_backend_runs_the_gpu_code_paths_and_agrees_with_the_cpu():
     statistics after 8 s of the building scene agree with the CPU backend's."""
     runs = {}
     for arch in ("cpu", "vulkan"):
-        r = cli("simulate", "scenes/building.yaml", "--steps", 192, "--arch", arch, "--json")
+        r = cli("simulate", "taichi_snow/scenes/building.yaml", "--steps", 192, "--arch", arch, "--json")
         assert r.returncode == 0, r.stderr[-3000:]
         runs[arch] = json.loads(r.stdout)
     if runs["vulkan"]["arch"] != "vulkan":

@@ -55,7 +55,7 @@ def white_pixels(img):
 def test_ggui_headless_renders_the_building():
     from taichi_snow.canvas import RenderOptions
     from taichi_snow.ggui_view import BUILDING_COLOR, HeadlessGGUI
-    scene = Scene.load(ROOT / "scenes" / "building.yaml")
+    scene = Scene.load(ROOT / "taichi_snow" / "scenes" / "building.yaml")
     sim = Simulation(scene)
     sim.step(24)
     cam = Camera.for_scene(scene)
@@ -86,7 +86,7 @@ def xvfb():
 def test_window_runs_and_saves_a_screenshot(xvfb, tmp_path):
     shot = tmp_path / "window.png"
     env = dict(os.environ, DISPLAY=xvfb)
-    r = cli("run", "scenes/building.yaml", "--max-frames", 30, "--screenshot", shot, "--size", "640x360", env=env)
+    r = cli("run", "taichi_snow/scenes/building.yaml", "--max-frames", 30, "--screenshot", shot, "--size", "640x360", env=env)
     assert r.returncode == 0, r.stderr[-2000:]
     img = imageio.imread(shot)
     assert not_blank(img) and white_pixels(img) > 50
@@ -95,7 +95,7 @@ def test_window_runs_and_saves_a_screenshot(xvfb, tmp_path):
 def test_no_display_takes_the_headless_path(tmp_path):
     shot = tmp_path / "headless.png"
     env = {k: v for k, v in os.environ.items() if k not in ("DISPLAY", "WAYLAND_DISPLAY")}
-    r = cli("run", "scenes/calm.yaml", "--max-frames", 12, "--screenshot", shot, "--size", "320x180", env=env)
+    r = cli("run", "taichi_snow/scenes/calm.yaml", "--max-frames", 12, "--screenshot", shot, "--size", "320x180", env=env)
     assert r.returncode == 0, r.stderr[-2000:]
     assert "no display" in r.stderr and str(shot) in r.stdout
     assert not_blank(imageio.imread(shot))
@@ -105,7 +105,7 @@ def test_no_display_takes_the_headless_path(tmp_path):
 @pytest.mark.parametrize("ext", ["gif", "mp4"])
 def test_video_has_n_frames(tmp_path, renderer, ext):
     video, png = tmp_path / f"v.{ext}", tmp_path / "last.png"
-    r = cli("render", "scenes/mover.yaml", "--frames", 12, "--every", 3, "--video", video, "--out", png,
+    r = cli("render", "taichi_snow/scenes/mover.yaml", "--frames", 12, "--every", 3, "--video", video, "--out", png,
             "--renderer", renderer, "--size", "160x96")
     assert r.returncode == 0, r.stderr[-2000:]
     frames = imageio.mimread(video) if ext == "gif" else mp4_frames(video)
@@ -116,7 +116,7 @@ def test_video_has_n_frames(tmp_path, renderer, ext):
 
 def test_export_ply_and_npz(tmp_path):
     for fmt in ("ply", "npz"):
-        r = cli("simulate", "scenes/mover.yaml", "--steps", 6, "--export", tmp_path / fmt, "--format", fmt,
+        r = cli("simulate", "taichi_snow/scenes/mover.yaml", "--steps", 6, "--export", tmp_path / fmt, "--format", fmt,
                 "--every", 3, "--json")
         assert r.returncode == 0, r.stderr[-2000:]
     plys = sorted(os.listdir(tmp_path / "ply"))

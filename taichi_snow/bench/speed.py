@@ -19,7 +19,7 @@ from ..snow import SORT_EVERY
 from ..weights import w1
 from .timing import machine, time_steps, write_outputs
 
-SCENES = Path(__file__).resolve().parents[2] / "scenes"
+SCENES = Path(__file__).resolve().parents[1] / "scenes"
 # Timed after 10 s of simulated time. The air starts on a lattice with one particle per snow cell,
 # where the neighbour loops' branches are predictable; once it has left the lattice they are not,
 # and the loops run up to 1.5x slower. A user's run lives in that later state.

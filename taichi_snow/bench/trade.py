@@ -16,7 +16,7 @@ from ..scene import Scene
 from ..simulation import Simulation
 from .timing import machine, time_steps, write_outputs
 
-SCENES = Path(__file__).resolve().parents[2] / "scenes"
+SCENES = Path(__file__).resolve().parents[1] / "scenes"
 UNIFORM = {"name": "uniform", "seed": 4, "air": {"viscosity": 2.0}, "snow": {"reaction": 0.0},
            "wind": [{"type": "global", "velocity": [3.0, 0, 0], "relax": 0.5, "fraction": 1.0}]}
 

@@ -1,8 +1,9 @@
 #!/usr/bin/env bash
-# Regenerates every committed benchmark table and plot in bench/ (run on an otherwise idle machine).
+# Regenerates every committed benchmark table and plot in bench/, and the trade table the package
+# ships (taichi_snow/data/trade.json, read by --budget-ms); run on an otherwise idle machine.
 set -euo pipefail
 cd "$(dirname "$0")/.."
-taichi-snow bench trade --json bench/trade.json --plot bench/trade.png --md bench/trade.md
+taichi-snow bench trade --json taichi_snow/data/trade.json --plot bench/trade.png --md bench/trade.md
 taichi-snow bench stability --json bench/stability.json --plot bench/stability.png
 taichi-snow bench features --json bench/features.json --md bench/features.md
 taichi-snow bench speed --json bench/speed.json --plot bench/speed.png --md bench/speed.md

@@ -1,19 +1,114 @@
-"""The `taichi-snow` command line: run, render, screenshots, check, simulate.
+"""The `taichi-snow` command line: run, render, screenshots, check, simulate, scenes, bench.
 
-Scene errors print one line, PATH:LINE: key: reason, and exit with code 2.
+Errors are one line on stderr, never a traceback: a bad scene prints PATH:LINE: key: reason and a bad
+flag `taichi-snow: --flag: reason` (exit 2); a diverged simulation exits 3; Ctrl-C exits 130; anything
+unexpected prints its type and message and exits 1 (`--debug` shows the traceback).
 """
 import argparse
 import json
+import math
 import sys
+import tempfile
+import traceback
 from pathlib import Path
 
-import numpy as np
-
+from . import data
 from .scene import Scene, SceneError
 
 ARCH_CHOICES = ["cpu", "gpu", "cuda", "vulkan", "metal"]
+HEADLESS_FRAMES = 480   # 20 s of snow at the seed's 24 steps/s: long enough for each scene's effect
+
+# Upper bounds on what a flag may ask for, checked before anything is allocated.
+MAX_STEPS = 10_000_000     # ~4.6 days simulated at the seed's dt; hours of wall time even at the seed's size
+MAX_FRAMES = 1_000_000     # 11.6 hours of video at 24 fps
+MAX_THREADS = 1024         # far above any CPU this runs on; Taichi takes it as cpu_max_num_threads
+MIN_SIDE, MAX_SIDE = 16, 16384   # pixels; 16384 is the largest 2D image most Vulkan drivers allow
+MAX_SPEED = 100.0          # playback: 100 s simulated per second shown
+# The canvas keeps per pixel an RGB float colour (3 x 4 bytes), a depth and a coverage float (4 + 4)
+# and five float layers (5 x 4), and the output image is RGB uint8 (3 bytes).
+CANVAS_BYTES_PER_PIXEL = 3 * 4 + 4 + 4 + 5 * 4
+OUTPUT_BYTES_PER_PIXEL = 3
+LONG_RUN = 2000            # steps: progress is shown from here on even when stderr is not a terminal
+EXIT_BAD_INPUT, EXIT_DIVERGED, EXIT_INTERRUPTED = 2, 3, 130
+
+BENCHES = {
+    "trade": "speed/accuracy: every knob's cost (ms/step) against four errors (long: about an hour)",
+    "stability": "where each integrator stops being safe, on a dt x alpha and a dt x b grid",
+    "features": "what each optional feature (reaction, building, mover, winds, viscosity, walls) costs",
+    "speed": "phases, sizes, scaling, peers, memory and rendering (--quick: small sizes only)",
+}
 
 
+class FlagError(Exception):
+    """A command-line value that cannot be used: printed as `taichi-snow: FLAG: reason`, exit 2."""
+
+    def __init__(self, flag, reason):
+        super().__init__(f"{flag}: {reason}")
+        self.flag, self.reason = flag, reason
+
+
+# -- scenes by name or path --------------------------------------------------------------------
+def scene_file(arg) -> str:
+    """A scene argument: a file here, else a shipped scene's name (FlagError listing them when it is
+    neither and looks like a name)."""
+    p = Path(arg)
+    if p.is_file() or p.suffix or len(p.parts) > 1:
+        return str(arg)                     # a path: Scene.load reports a missing file in scene words
+    try:
+        return str(data.scene_path(str(arg)))
+    except KeyError:
+        raise FlagError("SCENE", f"{arg!r} is neither a file here nor a shipped scene "
+                                 f"(shipped: {', '.join(data.scene_names())})") from None
+
+
+def load_scene(arg) -> Scene:
+    return Scene.load(scene_file(arg))
+
+
+# -- flag checks (before anything is allocated) ------------------------------------------------
+def _count(flag, value, lo, hi):
+    if value is None:
+        return
+    if value < lo:
+        raise FlagError(flag, f"must be >= {lo}, got {value}")
+    if value > hi:
+        raise FlagError(flag, f"must be <= {hi:,}, got {value:,}")
+
+
+def _check_size(size):
+    w, h = size
+    for side in (w, h):
+        if not MIN_SIDE <= side <= MAX_SIDE:
+            raise FlagError("--size", f"each side must be {MIN_SIDE} to {MAX_SIDE} pixels, got {w}x{h}")
+    from .limits import available_bytes
+    need = w * h * (CANVAS_BYTES_PER_PIXEL + OUTPUT_BYTES_PER_PIXEL)
+    have = available_bytes()
+    if have and need > have:
+        raise FlagError("--size", f"{w}x{h} needs about {need / 2**30:.1f} GiB for the image buffers; "
+                                  f"this machine has {have / 2**30:.1f} GiB")
+
+
+def check_flags(args):
+    """Every size a flag controls, against its bound, before the command allocates anything."""
+    _count("--steps", getattr(args, "steps", None), 0, MAX_STEPS)
+    _count("--frames", getattr(args, "frames", None), 1, MAX_FRAMES)
+    _count("--max-frames", getattr(args, "max_frames", None), 1, MAX_FRAMES)
+    _count("--every", getattr(args, "every", None), 1, MAX_STEPS)
+    _count("--threads", getattr(args, "threads", None), 1, MAX_THREADS)
+    if getattr(args, "size", None) is not None:
+        _check_size(args.size)
+    for flag, name, hi in (("--speed", "speed", MAX_SPEED), ("--budget-ms", "budget_ms", math.inf),
+                           ("--seconds", "seconds", 24 * 3600.0)):
+        v = getattr(args, name, None)
+        if v is not None and not (v > 0 and v <= hi and math.isfinite(v)):
+            raise FlagError(flag, f"must be a number > 0{'' if hi == math.inf else f' and <= {hi:g}'}, got {v}")
+    if getattr(args, "video", None):
+        from .render import VIDEO_EXTS
+        if Path(args.video).suffix.lower() not in VIDEO_EXTS:
+            raise FlagError("--video", f"{args.video}: must end in {' or '.join(VIDEO_EXTS)}")
+
+
+# -- commands ----------------------------------------------------------------------------------
 def _summary(scene) -> str:
     from . import lattice
     lay = lattice.build(scene)
@@ -35,45 +130,120 @@ def _summary(scene) -> str:
 
 
 def cmd_check(args) -> int:
-    scene = Scene.load(args.scene)
-    print(_summary(scene))
+    print(_summary(load_scene(args.scene)))
     return 0
 
 
+def cmd_scenes(args) -> int:
+    for name in data.scene_names():
+        scene = Scene.load(data.scene_path(name))
+        print(f"{name:12s} {scene.description or '(no description)'}")
+    return 0
+
+
+def _ensure_runtime(args, precision="f32"):
+    """Start Taichi with --threads before any Simulation is built (a no-op without the flag)."""
+    if getattr(args, "threads", None) is not None:
+        from . import runtime
+        runtime.ensure(args.arch, precision, threads=args.threads)
+
+
 def _prepare(args):
-    """The scene with --integrator, --quality or --budget-ms applied, and the precision to use."""
-    scene = Scene.load(args.scene)
+    """The scene with --integrator, --quality or --budget-ms applied (quality resolved here, before
+    any Simulation), and the precision to use."""
+    from . import presets
+    scene = load_scene(args.scene)
     if getattr(args, "integrator", None):
         scene = scene.replace(**{"time.integrator": args.integrator})
     if getattr(args, "quality", None):
         scene = scene.replace(quality=args.quality)
+    scene = presets.resolve(scene)
     precision = "f32"
+    _ensure_runtime(args, precision)
     if getattr(args, "budget_ms", None):
-        from .presets import pick_for_budget
-        scene, precision = pick_for_budget(scene.replace(quality=None), args.budget_ms, arch=args.arch,
-                                           say=lambda m: print(m, file=sys.stderr))
+        from .bench.timing import time_point
+        trade = presets.load_trade()
+        seed_ms = time_point(scene, presets.BY_ID[presets.SEED].knobs, arch=args.arch)
+        pick = presets.pick_for_budget(trade, args.budget_ms, seed_ms)
+        say = lambda m: print(m, file=sys.stderr)   # noqa: E731
+        if not pick.fits:
+            cheapest = min(p["ms_per_step"] for p in presets.budget_candidates(trade)) * pick.scale
+            say(f"budget {args.budget_ms:g} ms/step: nothing measured fits (the cheapest needs "
+                f"{cheapest:.2f} ms here); using the fastest")
+        say(f"budget {args.budget_ms:g} ms/step: picked '{pick.point['name']}' (about {pick.ms_here:.2f} "
+            f"ms/step here, lee error {pick.point['lee_error']:.3f}; this machine runs the seed point at "
+            f"{seed_ms:.2f} ms/step)")
+        scene, precision = presets.configure(scene, pick.knobs), pick.precision
     return scene, precision
 
 
-def cmd_simulate(args) -> int:
-    scene, precision = _prepare(args)
+def _resume(args):
     from .simulation import Simulation
-    sim = Simulation(scene, arch=args.arch, seed=args.seed, precision=precision)
-    if args.export:
-        from .export import write_frame
-        write_frame(sim.snapshot(), args.export, 0, args.format)
-        for k in range(1, args.steps + 1):
-            sim.step(1)
-            if k % args.every == 0 or k == args.steps:
-                write_frame(sim.snapshot(), args.export, k, args.format)
-    elif args.steps > 1:
-        sim.step(1)          # the first step compiles; time the rest apart
-        sim.step(args.steps - 1)
-    elif args.steps == 1:
-        sim.step(1)
-    stats = sim.stats()
-    if args.out:
-        np.savez(args.out, **sim.snapshot())
+    for flag, name in (("--integrator", "integrator"), ("--quality", "quality"), ("--budget-ms", "budget_ms"),
+                       ("--seed", "seed")):
+        if getattr(args, name, None) is not None:
+            raise FlagError(flag, "cannot be combined with --resume (the checkpoint fixes the scene)")
+    scene = load_scene(args.scene)
+    if not Path(args.resume).is_file():
+        raise FlagError("--resume", f"{args.resume}: no such file")
+    _ensure_runtime(args)
+    sim = Simulation.load(args.resume, arch=args.arch)
+    if sim.scene.name != scene.name:
+        sim.close()
+        raise FlagError("--resume", f"{args.resume} continues scene {sim.scene.name!r}, not {scene.name!r}")
+    return sim
+
+
+def _progress(args, steps):
+    """A tqdm bar on stderr on a terminal, or for a long run (never with --json unless on a terminal)."""
+    tty = sys.stderr.isatty()
+    return tty or (steps >= LONG_RUN and not args.json)
+
+
+def _advance(sim, steps, show):
+    """sim.step in chunks: the first step alone (it compiles), then the rest, with a progress bar."""
+    if steps < 1:
+        return
+    sim.step(1)
+    rest = steps - 1
+    if not show:
+        if rest:
+            sim.step(rest)
+        return
+    from tqdm import tqdm
+    chunk = max(1, rest // 200)
+    with tqdm(total=steps, initial=1, desc=sim.scene.name, unit="step", file=sys.stderr,
+              mininterval=0.5 if sys.stderr.isatty() else 10.0) as bar:
+        while rest:
+            n = min(chunk, rest)
+            sim.step(n)
+            bar.update(n)
+            rest -= n
+
+
+def cmd_simulate(args) -> int:
+    if args.resume:
+        sim = _resume(args)
+        scene = sim.scene
+    else:
+        scene, precision = _prepare(args)
+        from .simulation import Simulation
+        sim = Simulation(scene, arch=args.arch, seed=args.seed, precision=precision)
+    with sim:
+        if args.export:
+            from .export import write_frame
+            start = sim.steps_done
+            write_frame(sim.snapshot(), args.export, start, args.format)
+            for k in range(1, args.steps + 1):
+                sim.step(1)
+                if k % args.every == 0 or k == args.steps:
+                    write_frame(sim.snapshot(), args.export, start + k, args.format)
+        else:
+            _advance(sim, args.steps, _progress(args, args.steps))
+        stats = sim.stats()
+        if args.out:
+            Path(args.out).parent.mkdir(parents=True, exist_ok=True)
+            sim.save(args.out)
     if args.json:
         print(json.dumps(stats))
     else:
@@ -83,51 +253,43 @@ def cmd_simulate(args) -> int:
         print(f"  snow mean velocity ({v[0]:+.3f}, {v[1]:+.3f}, {v[2]:+.3f}) m/s, respawned "
               f"{stats['snow_respawned_ground']} at the ground, {stats['snow_respawned_collision']} by collision")
         print(f"  air max speed {stats['air_max_speed']:.3f} m/s, finite {stats['finite']}")
-    return 0 if stats["finite"] else 3
+        if args.out:
+            print(f"wrote checkpoint {args.out}")
+    if not stats["finite"]:
+        print(f"{scene.name}: the state is not finite", file=sys.stderr)
+        return EXIT_DIVERGED
+    return 0
 
 
 def _size(text):
     try:
         w, h = (int(x) for x in text.lower().split("x"))
-        if w < 16 or h < 16:
-            raise ValueError
-        return w, h
     except ValueError:
-        raise argparse.ArgumentTypeError(f"expected WIDTHxHEIGHT such as 1280x720, got {text!r}")
-
-
-def _positive(text):
-    v = int(text)
-    if v < 1:
-        raise argparse.ArgumentTypeError(f"must be >= 1, got {v}")
-    return v
-
-
-def default_scene() -> str:
-    return str(Path(__file__).resolve().parent / "scenes" / "building.yaml")
+        raise argparse.ArgumentTypeError(f"expected WIDTHxHEIGHT such as 1280x720, got {text!r}") from None
+    return w, h
 
 
 def _options(args):
-    from .canvas import RenderOptions
+    from .render import RenderOptions
     return RenderOptions(show_air=args.air, show_vectors=args.vectors)
 
 
 def _render(scene, frames, out, video, every, renderer, size, arch, options, progress=True, precision="f32"):
-    from .camera import Camera
-    from .render import render_run
+    from .render import Camera, render_run
     from .simulation import Simulation
-    if not isinstance(scene, Scene):
-        scene = Scene.load(scene)
-    sim = Simulation(scene, arch=arch, precision=precision)
-    name, n = render_run(sim, Camera.for_scene(scene), options, frames, out_png=out, video=video, every=every,
-                         renderer=renderer, size=size, say=lambda m: print(m, file=sys.stderr), progress=progress)
-    return name, n, sim
+    with Simulation(scene, arch=arch, precision=precision) as sim:
+        name, n = render_run(sim, Camera.for_scene(scene), options, frames, out_png=out, video=video,
+                             every=every, renderer=renderer, size=size, say=lambda m: print(m, file=sys.stderr),
+                             progress=progress)
+    return name, n
 
 
 def cmd_render(args) -> int:
-    out = args.out or (None if args.video else f"{Path(args.scene).stem}.png")
-    name, n, _ = _render(args.scene, args.frames, out, args.video, args.every, args.renderer, args.size,
-                         args.arch, _options(args))
+    scene = load_scene(args.scene)
+    _ensure_runtime(args)
+    out = args.out or (None if args.video else f"{scene.name}.png")
+    name, n = _render(scene, args.frames, out, args.video, args.every, args.renderer, args.size,
+                      args.arch, _options(args))
     if out:
         print(f"wrote {out} ({name})")
     if args.video:
@@ -139,8 +301,8 @@ def cmd_screenshots(args) -> int:
     paths = sorted(Path(args.scenes).glob("*.yaml"))
     for p in paths:
         out = Path(args.dir) / f"{p.stem}.png"
-        name, _, _ = _render(str(p), args.frames, str(out), None, 1, args.renderer, args.size, args.arch,
-                             _options(args))
+        name, _ = _render(Scene.load(p), args.frames, str(out), None, 1, args.renderer, args.size, args.arch,
+                          _options(args))
         print(f"wrote {out} ({name}, {args.frames} steps)")
     return 0
 
@@ -155,13 +317,14 @@ def cmd_run(args) -> int:
             reason = "no Vulkan device for the GGUI window"
     if reason is None:
         from .app import Demo
-        Demo(args.scene, arch=args.arch, size=args.size, first=scene, precision=precision).run(
-            max_frames=args.max_frames, screenshot=args.screenshot)
+        Demo(scene_file(args.scene), arch=args.arch, size=args.size, first=scene, precision=precision,
+             speed=args.speed).run(max_frames=args.max_frames, screenshot=args.screenshot)
         if args.screenshot:
             print(f"wrote {args.screenshot}")
         return 0
-    out = args.screenshot or str(Path("screenshots") / f"{scene.name}.png")
-    print(f"{reason}: rendering {args.scene} headless instead", file=sys.stderr)
+    # headless: the file the user named, else a fresh folder of our own (never a tracked file)
+    out = args.screenshot or str(Path(tempfile.mkdtemp(prefix="taichi-snow-")) / f"{scene.name}.png")
+    print(f"{reason}: rendering {scene.name} headless instead", file=sys.stderr)
     _render(scene, args.max_frames or HEADLESS_FRAMES, out, None, 1, "auto", args.size, args.arch,
             _options(args), progress=False, precision=precision)
     print(f"wrote {out}")
@@ -169,27 +332,33 @@ def cmd_run(args) -> int:
 
 
 def cmd_bench(args) -> int:
+    say = lambda m: print(m, file=sys.stderr)   # noqa: E731
     if args.which == "trade":
         from .bench import trade
         _, table = trade.run(json_path=args.json, plot_path=args.plot, md_path=args.md, seconds=args.seconds,
-                             say=lambda m: print(m, file=sys.stderr))
+                             say=say)
         print(table)
     elif args.which == "features":
         from .bench import features
-        _, table = features.run(json_path=args.json, md_path=args.md, say=lambda m: print(m, file=sys.stderr))
+        _, table = features.run(json_path=args.json, md_path=args.md, say=say)
         print(table)
     elif args.which == "stability":
         from .bench import stability
-        stability.run(json_path=args.json, plot_path=args.plot, say=lambda m: print(m, file=sys.stderr))
+        stability.run(json_path=args.json, plot_path=args.plot, say=say)
     else:
         from .bench import speed
         _, table = speed.run(json_path=args.json, plot_path=args.plot, md_path=args.md, quick=args.quick,
-                             arch=args.arch, say=lambda m: print(m, file=sys.stderr))
+                             arch=args.arch, say=say)
         print(table)
     return 0
 
 
-HEADLESS_FRAMES = 480   # 20 s of snow at the seed's 24 steps/s: long enough for each scene's effect
+# -- the parser --------------------------------------------------------------------------------
+class _Parser(argparse.ArgumentParser):
+    """argparse, with its errors on one line (the usage is one `--help` away)."""
+
+    def error(self, message):
+        self.exit(EXIT_BAD_INPUT, f"{self.prog}: error: {message} (see {self.prog} --help)\n")
 
 
 def tuning(q):
@@ -198,56 +367,86 @@ def tuning(q):
     q.add_argument("--budget-ms", type=float, help="pick the most accurate measured setting that fits")
 
 
+def threads_flag(q):
+    q.add_argument("--threads", type=int, help="CPU threads for Taichi (cpu_max_num_threads); "
+                                               "results are the same bytes on any number")
+
+
+def view_flags(q):
+    q.add_argument("--arch", choices=ARCH_CHOICES, default="cpu")
+    q.add_argument("--size", type=_size, default=(1280, 720), help="WIDTHxHEIGHT, default 1280x720")
+    q.add_argument("--air", action="store_true", help="show the air particles")
+    q.add_argument("--vectors", action="store_true", help="show snow velocity vectors")
+
+
+COMMANDS = {
+    "check": "validate a scene and print a summary",
+    "simulate": "run a scene headless (statistics, checkpoints, particle export)",
+    "run": "the interactive demo (a headless screenshot where there is no display)",
+    "render": "render frames headless to PNG, GIF or MP4",
+    "screenshots": "regenerate screenshots/<scene>.png for every scene",
+    "scenes": "list the shipped scenes",
+    "bench": "benchmarks: " + ", ".join(BENCHES),
+}
+SCENE_HELP = "a scene file, or the name of a shipped scene (see `taichi-snow scenes`)"
+
+
 def build_parser() -> argparse.ArgumentParser:
-    p = argparse.ArgumentParser(prog="taichi-snow", description=__doc__.splitlines()[0])
-    sub = p.add_subparsers(dest="command", required=True)
-    c = sub.add_parser("check", help="validate a scene and print a summary")
-    c.add_argument("scene")
-    c.set_defaults(func=cmd_check)
-    s = sub.add_parser("simulate", help="run a scene headless")
-    s.add_argument("scene")
+    debug = argparse.ArgumentParser(add_help=False)
+    debug.add_argument("--debug", action="store_true", default=argparse.SUPPRESS,
+                       help="show the traceback of an unexpected error")
+    p = _Parser(prog="taichi-snow", description=__doc__.split("\n\n")[0], parents=[debug],
+                formatter_class=argparse.RawDescriptionHelpFormatter)
+    sub = p.add_subparsers(dest="command", required=True, metavar="COMMAND")
+
+    def command(name, func, **kw):
+        q = sub.add_parser(name, help=COMMANDS[name], description=COMMANDS[name], parents=[debug], **kw)
+        q.set_defaults(func=func)
+        return q
+
+    c = command("check", cmd_check)
+    c.add_argument("scene", help=SCENE_HELP)
+    s = command("simulate", cmd_simulate)
+    s.add_argument("scene", help=SCENE_HELP)
     s.add_argument("--steps", type=int, default=240)
     s.add_argument("--arch", choices=ARCH_CHOICES, default="cpu")
     s.add_argument("--seed", type=int, default=None)
     s.add_argument("--json", action="store_true", help="print one JSON object of statistics")
-    s.add_argument("--out", help="write the final state to this .npz file")
+    s.add_argument("--out", metavar="STATE.npz", help="write a checkpoint (continue it with --resume)")
+    s.add_argument("--resume", metavar="STATE.npz", help="continue a checkpoint written by --out")
+    threads_flag(s)
     tuning(s)
     s.add_argument("--export", metavar="DIR", help="write particle frames (kind, velocity) to DIR")
     s.add_argument("--format", choices=["ply", "npz"], default="ply")
-    s.add_argument("--every", type=_positive, default=1, help="export every K steps")
-    s.set_defaults(func=cmd_simulate)
+    s.add_argument("--every", type=int, default=1, help="export every K steps")
 
-    def view_flags(q):
-        q.add_argument("--arch", choices=ARCH_CHOICES, default="cpu")
-        q.add_argument("--size", type=_size, default=(1280, 720), help="WIDTHxHEIGHT, default 1280x720")
-        q.add_argument("--air", action="store_true", help="show the air particles")
-        q.add_argument("--vectors", action="store_true", help="show snow velocity vectors")
-
-    r = sub.add_parser("run", help="the interactive demo (headless screenshot where there is no display)")
-    r.add_argument("scene", nargs="?", default=default_scene())
-    r.add_argument("--max-frames", type=_positive, default=None, help="quit after N frames")
-    r.add_argument("--screenshot", help="save the last frame to this PNG")
+    r = command("run", cmd_run)
+    r.add_argument("scene", nargs="?", default=data.DEFAULT_SCENE, help=SCENE_HELP + f"; default {data.DEFAULT_SCENE}")
+    r.add_argument("--max-frames", type=int, default=None, help="quit after N frames")
+    r.add_argument("--screenshot", help="save the last frame to this PNG (headless: default a new temporary folder)")
+    r.add_argument("--speed", type=float, default=1.0, help="playback: simulated seconds per wall second, default 1")
     view_flags(r)
+    threads_flag(r)
     tuning(r)
-    r.set_defaults(func=cmd_run)
-    d = sub.add_parser("render", help="render frames headless to PNG, GIF or MP4")
-    d.add_argument("scene")
+    d = command("render", cmd_render)
+    d.add_argument("scene", help=SCENE_HELP)
     d.add_argument("--frames", type=int, default=240, help="simulation steps to run")
-    d.add_argument("--out", help="PNG of the last frame")
+    d.add_argument("--out", help="PNG of the last frame (default SCENE_NAME.png here, without --video)")
     d.add_argument("--video", help="FILE.gif or FILE.mp4")
-    d.add_argument("--every", type=_positive, default=1, help="a video frame every K steps")
+    d.add_argument("--every", type=int, default=1, help="a video frame every K steps")
     d.add_argument("--renderer", choices=["auto", "ggui", "canvas"], default="auto")
     view_flags(d)
-    d.set_defaults(func=cmd_render)
-    c = sub.add_parser("screenshots", help="regenerate screenshots/<scene>.png for every scene")
-    c.add_argument("--scenes", default=str(Path(__file__).resolve().parent / "scenes"))
+    threads_flag(d)
+    c = command("screenshots", cmd_screenshots)
+    c.add_argument("--scenes", default=str(data.scenes_dir()), help="folder of scenes (default: the shipped ones)")
     c.add_argument("--dir", default="screenshots")
     c.add_argument("--frames", type=int, default=HEADLESS_FRAMES)
     c.add_argument("--renderer", choices=["auto", "ggui", "canvas"], default="auto")
     view_flags(c)
-    c.set_defaults(func=cmd_screenshots)
-    b = sub.add_parser("bench", help="benchmarks: trade (speed/accuracy), stability (map), speed")
-    b.add_argument("which", choices=["trade", "stability", "features", "speed"])
+    command("scenes", cmd_scenes)
+    b = command("bench", cmd_bench, epilog="benchmarks:\n" + "\n".join(f"  {k:10s} {v}" for k, v in BENCHES.items()),
+                formatter_class=argparse.RawDescriptionHelpFormatter)
+    b.add_argument("which", choices=list(BENCHES), metavar="WHICH", help="one of: " + ", ".join(BENCHES))
     b.add_argument("--json", help="write the results as JSON")
     b.add_argument("--plot", help="write the plot as PNG")
     b.add_argument("--md", help="write the table as Markdown")
@@ -255,23 +454,38 @@ def build_parser() -> argparse.ArgumentParser:
     b.add_argument("--quick", action="store_true", help="speed: smaller sizes only")
     b.add_argument("--arch", default="cpu", choices=ARCH_CHOICES,
                    help="speed: the Taichi backend (a GPU adds 10M flakes)")
-    b.set_defaults(func=cmd_bench)
     return p
+
+
+def _one_line(text) -> str:
+    return " ".join(str(text).split())
 
 
 def main(argv=None) -> int:
     args = build_parser().parse_args(argv)
+    err = lambda m: print(m, file=sys.stderr)   # noqa: E731
     try:
+        check_flags(args)
         return args.func(args)
     except SceneError as e:
-        print(str(e), file=sys.stderr)
-        return 2
-    except Exception as e:   # the watchdog: one line, exit 3
-        from .watchdog import SimulationDiverged
-        if isinstance(e, SimulationDiverged):
-            print(f"{args.scene}: {e}", file=sys.stderr)
-            return 3
-        raise
+        err(_one_line(e))
+        return EXIT_BAD_INPUT
+    except FlagError as e:
+        err(f"taichi-snow: {_one_line(e)}")
+        return EXIT_BAD_INPUT
+    except KeyboardInterrupt:
+        err("taichi-snow: interrupted")
+        return EXIT_INTERRUPTED
+    except Exception as e:
+        watchdog = sys.modules.get(f"{__package__}.watchdog")   # loaded whenever a Simulation was
+        if watchdog is not None and isinstance(e, watchdog.SimulationDiverged):
+            where = getattr(args, "scene", None) or f"bench {getattr(args, 'which', args.command)}"
+            err(f"{where}: {_one_line(e)}")
+            return EXIT_DIVERGED
+        if getattr(args, "debug", False):
+            traceback.print_exc()
+        err(f"taichi-snow: error: {type(e).__name__}: {_one_line(e)} (rerun with --debug for the traceback)")
+        return 1
 
 
 if __name__ == "__main__":

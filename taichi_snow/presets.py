@@ -1,55 +1,127 @@
-"""Quality presets and the per-step budget, both picked from the measured trade (bench/trade.json).
+"""The measured trade points, the quality presets made of them, and the per-step budget pick.
 
-A preset names a point of `taichi-snow bench trade`; applying it applies that point's knobs
-(integrator, substeps, air spacing over the same domain) to a scene.
+Pure settings: no Taichi, no Simulation. A trade point is a stable id, a display label and its
+knobs (integrator, substeps, air spacing over the same domain, precision, reaction, seed offset,
+air model). `configure` applies knobs to a scene; `resolve` applies a scene's `quality`. The
+costs and errors of every point, measured by `taichi-snow bench trade`, ship as package data
+(taichi_snow/data/trade.json); `pick_for_budget` chooses among them, given the seed point's cost
+timed on this machine by the caller (the CLI), so nothing here runs a simulation.
+
+Every point pins its integrator, so that a change of the scene default never changes what a point
+(and the measured table) means.
 """
 import json
-from pathlib import Path
+from dataclasses import dataclass, field
 
-from .bench.trade import POINTS, REFERENCE, configure
+from . import data
 
-TRADE_JSON = Path(__file__).resolve().parents[1] / "bench" / "trade.json"
-PRESETS = {   # chosen from the measured Pareto front; see README "Presets"
-    "fast": "seed: paper, 4 m, 1 substep",
-    "balanced": "stable, 4 m",
-    "accurate": "stable, 2 m",
+
+@dataclass(frozen=True)
+class Point:
+    id: str            # stable: the trade table, the presets and the tests name points by it
+    label: str         # for tables and plots
+    knobs: dict = field(default_factory=dict)
+
+
+POINTS = [
+    Point("seed", "seed: paper, 4 m, 1 substep", {"integrator": "paper"}),
+    Point("paper_2sub", "paper, 2 substeps", {"integrator": "paper", "substeps": 2}),
+    Point("paper_4sub", "paper, 4 substeps", {"integrator": "paper", "substeps": 4}),
+    Point("stable_4m", "stable, 4 m", {"integrator": "stable"}),
+    Point("paper_no_reaction", "paper, no reaction", {"integrator": "paper", "reaction": False}),
+    Point("paper_other_seed", "paper, 4 m, other seed", {"integrator": "paper", "seed": 1}),
+    Point("paper_2m", "paper, 2 m", {"integrator": "paper", "spacing": 2.0}),
+    Point("stable_2m", "stable, 2 m", {"integrator": "stable", "spacing": 2.0}),
+    Point("conventional", "conventional (air: none)", {"integrator": "paper", "air": "none"}),
+    Point("paper_f64", "paper, 4 m, f64", {"integrator": "paper", "precision": "f64"}),
+]
+REFERENCE = Point("reference", "reference: paper, 2 m, 8 substeps, f64",
+                  {"integrator": "paper", "spacing": 2.0, "substeps": 8, "precision": "f64"})
+BY_ID = {p.id: p for p in POINTS + [REFERENCE]}
+
+PRESETS = {   # quality -> point id, chosen from the measured Pareto front; see README "Presets"
+    "fast": "seed",
+    "balanced": "stable_4m",
+    "accurate": "stable_2m",
 }
-_KNOBS = dict(POINTS + [REFERENCE])
+SEED = "seed"   # the point a machine times to rescale the measured costs (--budget-ms)
+
+
+def configure(scene, knobs):
+    """The scene with a point's knobs applied (the physical domain stays the same). `precision`
+    is not a scene key: the caller hands it to the Simulation."""
+    ch = {}
+    if "integrator" in knobs:
+        ch["time.integrator"] = knobs["integrator"]
+    if "substeps" in knobs:
+        ch["time.substeps"] = knobs["substeps"]
+    if "spacing" in knobs:
+        s = knobs["spacing"]
+        ch["domain.cells"] = tuple(int(round(x / s)) for x in scene.domain.size)
+        ch["domain.spacing"] = s
+    if knobs.get("reaction") is False:
+        ch["snow.reaction"] = 0.0
+    if "air" in knobs:
+        ch["air.model"] = knobs["air"]
+    if "seed" in knobs:
+        ch["seed"] = scene.seed + knobs["seed"]
+    return scene.replace(**ch) if ch else scene
+
+
+def preset_knobs(quality):
+    """The knobs a quality preset applies to a scene (its point's, less precision)."""
+    return {k: v for k, v in BY_ID[PRESETS[quality]].knobs.items() if k != "precision"}
+
+
+def resolve(scene):
+    """The scene with its `quality` applied and set to None; unchanged when quality is None."""
+    if scene.quality is None:
+        return scene
+    return configure(scene.replace(quality=None), preset_knobs(scene.quality))
+
+
+def load_trade():
+    """The measured trade table shipped with the package (taichi_snow/data/trade.json)."""
+    return json.loads(data.trade_text())
+
+
+def budget_candidates(trade):
+    """The measured points a budget may pick: not the reference, not the air-less foil."""
+    return [p for p in trade["points"] if p["id"] != trade["reference"] and p["knobs"].get("air") != "none"]
+
+
+@dataclass(frozen=True)
+class Pick:
+    point: dict        # the trade table's row
+    scale: float       # this machine and scene / the measuring machine and building scene
+    fits: bool         # False: nothing fits, this is the fastest
+
+    @property
+    def ms_here(self):
+        return self.point["ms_per_step"] * self.scale
+
+    @property
+    def precision(self):
+        return self.point["knobs"].get("precision", "f32")
+
+    @property
+    def knobs(self):
+        return {k: v for k, v in self.point["knobs"].items() if k != "precision"}
+
+
+def pick_for_budget(trade, budget_ms, seed_ms_here):
+    """The most accurate measured point (lowest lee error) whose cost, rescaled by the seed point's
+    cost here (seed_ms_here, timed by the caller on the user's scene), fits budget_ms per step;
+    the fastest when none fits."""
+    pts = budget_candidates(trade)
+    seed = next(p for p in pts if p["id"] == SEED)
+    scale = seed_ms_here / seed["ms_per_step"]
+    fits = [p for p in pts if p["ms_per_step"] * scale <= budget_ms]
+    if not fits:
+        return Pick(min(pts, key=lambda p: p["ms_per_step"]), scale, False)
+    return Pick(min(fits, key=lambda p: p["lee_error"]), scale, True)
 
 
 def apply(scene, quality):
-    """The scene with the preset's knobs; precision is left to the Simulation."""
-    if quality is None:
-        return scene
-    knobs = {k: v for k, v in _KNOBS[PRESETS[quality]].items() if k != "precision"}
-    return configure(scene, knobs)
-
-
-def load_trade(path=TRADE_JSON):
-    if not Path(path).exists():
-        raise FileNotFoundError(f"{path} is missing: run `taichi-snow bench trade --json {path}` first")
-    return json.loads(Path(path).read_text())
-
-
-def pick_for_budget(scene, budget_ms, path=TRADE_JSON, arch="cpu", say=print):
-    """The most accurate measured point (lowest lee error) whose cost, rescaled to this machine
-    and this scene by timing the seed configuration here, fits budget_ms per step."""
-    from .simulation import Simulation
-    from .bench.timing import time_steps
-    trade = load_trade(path)
-    pts = [p for p in trade["points"] if p["name"] != trade["reference"] and p["knobs"].get("air") != "none"]
-    seed_pt = next(p for p in pts if p["name"] == PRESETS["fast"])
-    sim = Simulation(configure(scene, {}), arch=arch)
-    _, here_ms, _ = time_steps(sim, steps=10, repeats=5)
-    sim.close()
-    scale = here_ms / seed_pt["ms_per_step"]
-    fits = [p for p in pts if p["ms_per_step"] * scale <= budget_ms]
-    if not fits:
-        say(f"budget {budget_ms:g} ms/step: nothing measured fits (the cheapest needs "
-            f"{min(p['ms_per_step'] for p in pts) * scale:.2f} ms here); using the fastest")
-        fits = [min(pts, key=lambda p: p["ms_per_step"])]
-    best = min(fits, key=lambda p: p["lee_error"])
-    say(f"budget {budget_ms:g} ms/step: picked '{best['name']}' (about {best['ms_per_step'] * scale:.2f} ms/step "
-        f"here, lee error {best['lee_error']:.3f}; this machine runs the seed point at {here_ms:.2f} ms/step)")
-    knobs = {k: v for k, v in best["knobs"].items()}
-    return configure(scene, {k: v for k, v in knobs.items() if k != "precision"}), knobs.get("precision", "f32")
+    """The scene with `quality` applied (kept for callers of the old name; use resolve)."""
+    return resolve(scene.replace(quality=quality))

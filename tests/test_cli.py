@@ -66,28 +66,57 @@ def test_bad_scene_exits_2_with_one_line(tmp_path, command, fname):
 
 
 def test_quality_preset_applies_the_measured_point():
-    from taichi_snow import Scene, Simulation
-    from taichi_snow.presets import PRESETS
-    sc = Scene.load(ROOT / "taichi_snow" / "scenes" / "building.yaml").replace(quality="accurate")
-    sim = Simulation(sc)
-    assert "2 m" in PRESETS["accurate"] and sim.scene.domain.spacing == 2.0
-    assert sim.scene.domain.cells == (26, 16, 26) and np.allclose(sim.scene.domain.size, [52, 32, 52])
-    assert sim.scene.time.integrator == "stable"
-    fast = Simulation(Scene.load(ROOT / "taichi_snow" / "scenes" / "building.yaml").replace(quality="fast"))
-    assert fast.scene.domain.spacing == 4.0 and fast.scene.time.integrator == "paper"
+    """resolve() applies a preset's knobs (pure: no Simulation) and pins its integrator, so the
+    scene's own integrator does not leak into a preset."""
+    from taichi_snow import Scene
+    from taichi_snow.presets import BY_ID, PRESETS, resolve
+    base = Scene.load(ROOT / "taichi_snow" / "scenes" / "building.yaml")
+    acc = resolve(base.replace(quality="accurate"))
+    assert BY_ID[PRESETS["accurate"]].label == "stable, 2 m" and acc.quality is None
+    assert acc.domain.spacing == 2.0 and acc.domain.cells == (26, 16, 26)
+    assert np.allclose(acc.domain.size, [52, 32, 52]) and acc.time.integrator == "stable"
+    for integ in ("paper", "stable"):
+        fast = resolve(base.replace(quality="fast", **{"time.integrator": integ}))
+        assert fast.domain.spacing == 4.0 and fast.time.integrator == "paper"
+    assert resolve(base) is base
+
+
+def test_every_trade_point_pins_its_integrator_and_the_table_matches_the_points():
+    from taichi_snow.presets import BY_ID, POINTS, REFERENCE, load_trade
+    trade = load_trade()
+    assert trade["reference"] == REFERENCE.id
+    assert [p["id"] for p in trade["points"]] == [p.id for p in POINTS + [REFERENCE]]
+    for row in trade["points"]:
+        pt = BY_ID[row["id"]]
+        assert pt.knobs["integrator"] in ("paper", "stable")
+        assert row["knobs"] == pt.knobs and row["name"] == pt.label
+    assert BY_ID["seed"].knobs == {"integrator": "paper"}
+
+
+def test_pick_for_budget_is_pure_and_rescales_by_the_seed_time_here():
+    from taichi_snow.presets import load_trade, pick_for_budget
+    trade = load_trade()
+    seed = next(p for p in trade["points"] if p["id"] == "seed")
+    roomy = pick_for_budget(trade, 1e6, seed["ms_per_step"])
+    assert roomy.fits and roomy.point["id"] == "stable_2m" and roomy.scale == 1.0
+    # on a machine twice as slow, a budget of 2.5 x the seed's measured cost fits only the cheap points
+    slow = pick_for_budget(trade, 2.5 * seed["ms_per_step"], 2 * seed["ms_per_step"])
+    assert slow.fits and slow.ms_here <= 2.5 * seed["ms_per_step"] and slow.point["id"] != "stable_2m"
+    assert slow.point["id"] == "paper_no_reaction"          # lowest lee error among those under 1.25x
+    none = pick_for_budget(trade, 1e-6, seed["ms_per_step"])
+    assert not none.fits and none.point["id"] == "seed"     # the fastest point that has air
 
 
 @pytest.mark.parametrize("budget,expect", [(1e-3, "nothing measured fits"), (1e6, "picked")])
 def test_budget_picks_a_measured_configuration(budget, expect):
-    r = cli("simulate", "taichi_snow/scenes/calm.yaml", "--steps", 3, "--json", "--budget-ms", budget)
+    r = cli("simulate", "calm", "--steps", 3, "--json", "--budget-ms", budget)
     assert r.returncode == 0, r.stderr[-2000:]
     assert expect in r.stderr and "picked" in r.stderr
-    assert json.loads(r.stdout)["finite"]
+    assert json.loads(r.stdout)["steps"] == 3
     if budget > 1:   # with all the time in the world: the most accurate measured point
-        from taichi_snow.presets import load_trade
-        trade = load_trade()
-        pts = [p for p in trade["points"] if p["name"] != trade["reference"] and p["knobs"].get("air") != "none"]
-        assert f"'{min(pts, key=lambda p: p['lee_error'])['name']}'" in r.stderr
+        assert "picked 'stable, 2 m'" in r.stderr and json.loads(r.stdout)["integrator"] == "stable"
+    else:
+        assert "picked 'seed: paper, 4 m, 1 substep'" in r.stderr and json.loads(r.stdout)["integrator"] == "paper"
 
 
 def test_integrator_flag_and_divergence_exit_code(tmp_path):

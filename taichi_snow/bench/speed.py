@@ -6,12 +6,11 @@ import itertools
 import resource
 import statistics
 import time
-from pathlib import Path
 
 import numpy as np
 import taichi as ti
 
-from .. import reference, runtime
+from .. import data, reference, runtime
 from ..camera import Camera
 from ..scene import Scene
 from ..simulation import Simulation
@@ -19,7 +18,6 @@ from ..snow import SORT_EVERY
 from ..weights import w1
 from .timing import machine, time_steps, write_outputs
 
-SCENES = Path(__file__).resolve().parents[1] / "scenes"
 # Timed after 10 s of simulated time. The air starts on a lattice with one particle per snow cell,
 # where the neighbour loops' branches are predictable; once it has left the lattice they are not,
 # and the loops run up to 1.5x slower. A user's run lives in that later state.
@@ -27,7 +25,7 @@ WARM_STEPS = 240
 
 
 def sized(cells, snow):
-    base = Scene.load(SCENES / "building.yaml")
+    base = Scene.load(data.scene_path("building"))
     d = base.domain
     f = np.array(cells) / np.array(d.cells)
     box = base.buildings[0].box

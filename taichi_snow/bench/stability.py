@@ -9,12 +9,12 @@ from pathlib import Path
 
 import numpy as np
 
+from .. import data
 from ..scene import Scene
 from ..simulation import Simulation
 from ..watchdog import SimulationDiverged
 from .timing import machine
 
-SCENE = Path(__file__).resolve().parents[1] / "scenes" / "building.yaml"
 DTS = [1e-3, 1 / 96, 1 / 24, 0.1, 0.25, 0.5, 1.0, 2.0]
 ALPHAS = [0.0, 0.5, 2.0, 10.0, 50.0, 250.0, 1000.0, 2000.0]
 DRAGS = [0.0, 1.0, 9.37, 30.0, 100.0, 300.0, 1000.0, 9368.0]
@@ -34,7 +34,7 @@ def outcome(scene, seconds=3.0):
 
 
 def run(json_path=None, plot_path=None, say=print):
-    base = Scene.load(SCENE)
+    base = Scene.load(data.scene_path("building"))
     out = {"machine": machine(), "dts": DTS, "alphas": ALPHAS, "drags": DRAGS, "maps": {}}
     for integ in ("paper", "stable"):
         for name, values, key in (("alpha", ALPHAS, "air.repulsion"), ("b", DRAGS, None)):

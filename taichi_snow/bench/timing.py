@@ -62,3 +62,12 @@ def write_outputs(out, table, json_path=None, md_path=None, plot_path=None, plot
     if plot_path and plot is not None:
         plot(out, plot_path)
     return table
+
+
+def time_point(scene, knobs, arch="cpu", steps=10, repeats=5):
+    """Median ms/step of `scene` with a trade point's knobs applied, on this machine (--budget-ms)."""
+    from ..presets import configure
+    from ..simulation import Simulation
+    with Simulation(configure(scene, knobs), arch=arch, precision=knobs.get("precision", "f32")) as sim:
+        _, ms, _ = time_steps(sim, steps=steps, repeats=repeats)
+    return ms

@@ -1,59 +1,23 @@
 """`taichi-snow bench trade`: what each knob costs and what it buys.
 
-Every point is a configuration (integrator, substeps, air spacing over the same 52x32x52 m
+Every point (presets.POINTS) is a configuration (integrator, substeps, air spacing over the same 52x32x52 m
 domain, precision, reaction, or the conventional foil). For each we measure four errors and
 the cost (median ms/step of the building scene). Definitions are in docs/metrics.md.
 """
 import math
 import time
-from pathlib import Path
 
 import numpy as np
 from scipy.spatial import cKDTree
 
-from .. import metrics, runtime
+from .. import data, metrics, runtime
+from ..presets import POINTS, REFERENCE, configure
 from ..scene import Scene
 from ..simulation import Simulation
 from .timing import machine, time_steps, write_outputs
 
-SCENES = Path(__file__).resolve().parents[1] / "scenes"
 UNIFORM = {"name": "uniform", "seed": 4, "air": {"viscosity": 2.0}, "snow": {"reaction": 0.0},
            "wind": [{"type": "global", "velocity": [3.0, 0, 0], "relax": 0.5, "fraction": 1.0}]}
-
-POINTS = [
-    ("seed: paper, 4 m, 1 substep", {}),
-    ("paper, 2 substeps", {"substeps": 2}),
-    ("paper, 4 substeps", {"substeps": 4}),
-    ("stable, 4 m", {"integrator": "stable"}),
-    ("paper, no reaction", {"reaction": False}),
-    ("paper, 4 m, other seed", {"seed": 1}),
-    ("paper, 2 m", {"spacing": 2.0}),
-    ("stable, 2 m", {"spacing": 2.0, "integrator": "stable"}),
-    ("conventional (air: none)", {"air": "none"}),
-    ("paper, 4 m, f64", {"precision": "f64"}),
-]
-REFERENCE = ("reference: paper, 2 m, 8 substeps, f64", {"spacing": 2.0, "substeps": 8, "precision": "f64"})
-
-
-def configure(scene, knobs):
-    """The scene with a point's knobs applied (the physical domain stays the same)."""
-    ch = {}
-    if "integrator" in knobs:
-        ch["time.integrator"] = knobs["integrator"]
-    if "substeps" in knobs:
-        ch["time.substeps"] = knobs["substeps"]
-    if "spacing" in knobs:
-        size = scene.domain.size
-        s = knobs["spacing"]
-        ch["domain.cells"] = tuple(int(round(x / s)) for x in size)
-        ch["domain.spacing"] = s
-    if knobs.get("reaction") is False:
-        ch["snow.reaction"] = 0.0
-    if "air" in knobs:
-        ch["air.model"] = knobs["air"]
-    if "seed" in knobs:
-        ch["seed"] = scene.seed + knobs["seed"]
-    return scene.replace(**ch) if ch else scene
 
 
 def density_cv(snap, scene):
@@ -96,9 +60,9 @@ def sample(sim, warm_steps, n, every):
 
 def measure(knobs, seconds=20.0, say=print):
     prec = knobs.get("precision", "f32")
-    calm = configure(Scene.load(SCENES / "calm.yaml"), knobs)
+    calm = configure(Scene.load(data.scene_path("calm")), knobs)
     uni = configure(Scene.from_dict(UNIFORM), knobs)
-    bld = configure(Scene.load(SCENES / "building.yaml"), knobs)
+    bld = configure(Scene.load(data.scene_path("building")), knobs)
     spd = int(round(1.0 / calm.time.dt))                     # steps per second
     warm, n, every = int(10 * spd), int(seconds * spd / 6), 6
     t0 = time.perf_counter()
@@ -148,15 +112,15 @@ def pareto(points, key):
 
 def run(json_path=None, plot_path=None, md_path=None, seconds=20.0, say=print):
     results = []
-    todo = sorted(POINTS + [REFERENCE], key=lambda p: p[1].get("precision", "f32"))   # f32 first: one re-init
-    for name, knobs in todo:
-        say(f"trade: {name} ...")
-        r = measure(knobs, seconds)
-        r.update(name=name, knobs=knobs)
+    todo = sorted(POINTS + [REFERENCE], key=lambda p: p.knobs.get("precision", "f32"))   # f32 first: one re-init
+    for pt in todo:
+        say(f"trade: {pt.label} ...")
+        r = {"id": pt.id, "name": pt.label, "knobs": dict(pt.knobs)}
+        r.update(measure(pt.knobs, seconds))
         results.append(r)
         say(f"  {r['ms_per_step']:.2f} ms/step, fall {r['fall_error']:.3f}, drift {r['drift_error']:.3f}, "
             f"cv {r['density_cv']:.3f}, lee ratio {r['lee_ratio']:.2f} ({r['wall_s']:.0f} s)")
-    ref = next(r for r in results if r["name"] == REFERENCE[0])
+    ref = next(r for r in results if r["id"] == REFERENCE.id)
     rf = np.asarray(ref["lee_field"])
     for r in results:
         f = np.asarray(r["lee_field"])
@@ -165,7 +129,7 @@ def run(json_path=None, plot_path=None, md_path=None, seconds=20.0, say=print):
     for i in pareto(pts, "lee_error"):
         pts[i]["pareto"] = True
     runtime.ensure("cpu", "f32")
-    out = {"machine": machine(), "seconds_sampled": seconds, "reference": REFERENCE[0], "points": results}
+    out = {"machine": machine(), "seconds_sampled": seconds, "reference": REFERENCE.id, "points": results}
     return out, write_outputs(out, markdown(out), json_path, md_path, plot_path, plot)
 
 
@@ -183,7 +147,7 @@ def plot(out, path):
     import matplotlib
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
-    pts = [r for r in out["points"] if r["name"] != out["reference"]]
+    pts = [r for r in out["points"] if r["id"] != out["reference"]]
     fig, axes = plt.subplots(1, 4, figsize=(18, 4.6))
     for ax, key, label in zip(axes, ("lee_error", "fall_error", "drift_error", "density_cv"),
                               ("lee field error vs reference", "still-air fall speed error",

@@ -12,9 +12,14 @@ KEYS = {"steps", "sim_time_s", "air_particles", "snow_particles", "snow_mean_vel
         "snow_respawned_collision", "air_max_speed", "finite", "wall_ms_per_step"}
 
 
-def cli(*args, timeout=600):
-    return subprocess.run([sys.executable, "-m", "taichi_snow", *map(str, args)], cwd=ROOT,
-                          capture_output=True, text=True, timeout=timeout)
+def cli(*args, timeout=600, cwd=ROOT, env=None):
+    return subprocess.run([sys.executable, "-m", "taichi_snow", *map(str, args)], cwd=cwd,
+                          capture_output=True, text=True, timeout=timeout, env=env)
+
+
+def errors(r):
+    """stderr's lines, less Taichi's own `[Taichi] Starting on arch=...` notice."""
+    return [x for x in r.stderr.splitlines() if x.strip() and not x.startswith("[Taichi] Starting on arch")]
 
 
 @pytest.mark.parametrize("name", ["calm", "global_wind", "local_wind", "building", "mover", "sealed"])
@@ -120,14 +125,14 @@ def test_budget_picks_a_measured_configuration(budget, expect):
 
 
 def test_integrator_flag_and_divergence_exit_code(tmp_path):
+    """paper at dt = 2 s with alpha = 2000 blows up (the stability map's red corner): the watchdog
+    stops it, simulate exits 3 with one line naming the scene; stable runs it."""
     bad = tmp_path / "stiff.yaml"
-    bad.write_text("name: stiff\ntime: {dt: 2.0}\nair: {repulsion: 2000}\nsnow: {count: 50}\n")
+    bad.write_text("name: stiff\ntime: {dt: 2.0, integrator: paper}\nair: {repulsion: 2000}\nsnow: {count: 50}\n")
     r = cli("simulate", bad, "--steps", 5, "--json")
-    assert r.returncode in (0, 3)
-    if r.returncode == 3:
-        assert "diverged" in r.stderr and "\n" not in r.stderr.strip() and r.stdout == ""
-    else:
-        assert json.loads(r.stdout)["finite"]
+    assert r.returncode == 3, r.stdout + r.stderr[-2000:]
+    assert errors(r) == [errors(r)[0]] and errors(r)[0].startswith(f"{bad}: ") and "diverged" in errors(r)[0]
+    assert r.stdout == ""
     r = cli("simulate", bad, "--steps", 2, "--json", "--integrator", "stable")
     assert r.returncode == 0, r.stderr[-2000:]
     st = json.loads(r.stdout)

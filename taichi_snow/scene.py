@@ -108,7 +108,7 @@ class Sphere(_Cfg):
 class TimeCfg(_Cfg):
     dt: float = 1 / 24
     substeps: int = 1
-    integrator: str = "paper"
+    integrator: str = "stable"
 
 
 @dataclass(eq=False)
@@ -584,7 +584,7 @@ def _build(data, ctx) -> Scene:
 
     t = section("time", ("dt", "substeps", "integrator"))
     time = TimeCfg(dt=t.get("dt", _number, 1 / 24, gt=0), substeps=t.get("substeps", _integer, 1, ge=1),
-                   integrator=t.get("integrator", _choice, "paper", options=INTEGRATORS))
+                   integrator=t.get("integrator", _choice, "stable", options=INTEGRATORS))
     d = section("domain", ("cells", "spacing", "sides", "fixed_layers"))
     domain = DomainCfg(cells=d.get("cells", _cells, (13, 8, 13)), spacing=d.get("spacing", _number, 4.0, gt=0),
                        sides=d.get("sides", _choice, "periodic", options=SIDES),

@@ -1,7 +1,7 @@
 name: local_wind
 description: Only the air inside a central box is pushed; the wind there grows over time (seed 3.2.3)
 seed: 3
-time:   {dt: 0.041667, substeps: 1, integrator: paper}
+time:   {dt: 0.041667, substeps: 1}
 domain: {cells: [13, 8, 13], spacing: 4.0, sides: periodic, fixed_layers: [bottom, top]}
 air:    {model: particles, reach: 2.0, repulsion: 2.0}
 snow:   {count: 1000, reach: 1.0, fall_speed: 1.0, reaction: 0.05}

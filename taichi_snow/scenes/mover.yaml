@@ -1,7 +1,7 @@
 name: mover
 description: One controlled air particle crosses the still air; snow near it is pushed and its wake stirs the air (seed 3.2.5)
 seed: 5
-time:   {dt: 0.041667, substeps: 1, integrator: paper}
+time:   {dt: 0.041667, substeps: 1}
 domain: {cells: [13, 8, 13], spacing: 4.0, sides: periodic, fixed_layers: [bottom, top]}
 air:    {model: particles, reach: 2.0, repulsion: 2.0, viscosity: 1.0}   # damps the lattice's own instability, so the wake stands out
 snow:   {count: 1000, reach: 1.0, fall_speed: 1.0, reaction: 0.05, collision_distance: 2.0}

@@ -22,7 +22,7 @@ HEADLESS_FRAMES = 480   # 20 s of snow at the seed's 24 steps/s: long enough for
 MAX_STEPS = 10_000_000     # ~4.6 days simulated at the seed's dt; hours of wall time even at the seed's size
 MAX_FRAMES = 1_000_000     # 11.6 hours of video at 24 fps
 MAX_THREADS = 1024         # far above any CPU this runs on; Taichi takes it as cpu_max_num_threads
-MIN_SIDE, MAX_SIDE = 16, 16384   # pixels; 16384 is the largest 2D image most Vulkan drivers allow
+MIN_SIDE = 16              # pixels; the largest frame is the render package's (render.MAX_SIDE, MAX_PIXELS)
 MAX_SPEED = 100.0          # playback: 100 s simulated per second shown
 # The canvas keeps per pixel an RGB float colour (3 x 4 bytes), a depth and a coverage float (4 + 4)
 # and five float layers (5 x 4), and the output image is RGB uint8 (3 bytes).
@@ -76,11 +76,13 @@ def _count(flag, value, lo, hi):
 
 
 def _check_size(size):
-    w, h = size
-    for side in (w, h):
-        if not MIN_SIDE <= side <= MAX_SIDE:
-            raise FlagError("--size", f"each side must be {MIN_SIDE} to {MAX_SIDE} pixels, got {w}x{h}")
     from .limits import available_bytes
+    from .render import MAX_PIXELS, MAX_SIDE      # the largest frame both renderers draw
+    w, h = size
+    if not (MIN_SIDE <= w <= MAX_SIDE and MIN_SIDE <= h <= MAX_SIDE):
+        raise FlagError("--size", f"each side must be {MIN_SIDE} to {MAX_SIDE} pixels, got {w}x{h}")
+    if w * h > MAX_PIXELS:
+        raise FlagError("--size", f"at most {MAX_PIXELS:,} pixels, got {w}x{h} = {w * h:,}")
     need = w * h * (CANVAS_BYTES_PER_PIXEL + OUTPUT_BYTES_PER_PIXEL)
     have = available_bytes()
     if have and need > have:

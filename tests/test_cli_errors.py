@@ -4,6 +4,7 @@ unexpected errors (1, --debug shows the traceback), divergence (3, also from a b
 import pytest
 
 from taichi_snow import cli
+from taichi_snow.render import MAX_PIXELS, MAX_SIDE
 
 from test_cli import cli as run_cli, errors
 
@@ -22,8 +23,9 @@ FLAGS = [
     (["simulate", "calm", "--threads", str(cli.MAX_THREADS + 1)], "--threads", "must be <= "),
     (["render", "calm", "--frames", "-3"], "--frames", "must be >= 1, got -3"),
     (["render", "calm", "--frames", "0"], "--frames", "must be >= 1, got 0"),
-    (["render", "calm", "--size", "100000x100000"], "--size", "each side must be 16 to 16384 pixels"),
-    (["render", "calm", "--size", "8x600"], "--size", "each side must be 16 to 16384"),
+    (["render", "calm", "--size", "100000x100000"], "--size", f"each side must be 16 to {MAX_SIDE} pixels"),
+    (["render", "calm", "--size", "8x600"], "--size", f"each side must be 16 to {MAX_SIDE} pixels, got 8x600"),
+    (["run", "--size", f"{MAX_SIDE}x{MAX_SIDE}"], "--size", f"at most {MAX_PIXELS:,} pixels"),
     (["render", "calm", "--every", "-1"], "--every", "must be >= 1"),
     (["run", "--max-frames", "0"], "--max-frames", "must be >= 1"),
     (["run", "--speed", "0"], "--speed", "must be a number > 0"),
@@ -55,7 +57,7 @@ def test_the_size_is_checked_against_this_machines_memory(capsys, monkeypatch):
 def test_huge_render_size_exits_2_before_taichi_starts():
     r = run_cli("render", "calm", "--size", "100000x100000")
     assert r.returncode == 2 and r.stdout == ""
-    assert r.stderr.strip() == "taichi-snow: --size: each side must be 16 to 16384 pixels, got 100000x100000"
+    assert r.stderr.strip() == f"taichi-snow: --size: each side must be 16 to {MAX_SIDE} pixels, got 100000x100000"
 
 
 def test_a_malformed_flag_value_is_one_line_naming_the_flag():

@@ -11,7 +11,7 @@ import numpy as np
 import taichi as ti
 
 from .. import data, reference, runtime
-from ..camera import Camera
+from ..render import Camera, RenderOptions
 from ..scene import Scene
 from ..simulation import Simulation
 from ..snow import SORT_EVERY
@@ -164,7 +164,7 @@ def run(json_path=None, plot_path=None, md_path=None, quick=False, arch="cpu", s
         s2.close()
         say(f"brute force: {len(s2.layout.air_pos)} air: grid {grid_ms:.2f} ms vs O(N^2) {bf_ms:.2f} ms")
     # rendering: a headless canvas frame at 1280x720
-    from ..canvas import CanvasRenderer, RenderOptions
+    from ..render.canvas import CanvasRenderer
     render = []
     for n in (100_000, 1_000_000) if not quick else (100_000,):
         s3 = Simulation(arch=arch, scene=sized(cells, n))

@@ -24,6 +24,7 @@ MAX_FRAMES = 1_000_000     # 11.6 hours of video at 24 fps
 MAX_THREADS = 1024         # far above any CPU this runs on; Taichi takes it as cpu_max_num_threads
 MIN_SIDE = 16              # pixels; the largest frame is the render package's (render.MAX_SIDE, MAX_PIXELS)
 MAX_SPEED = 100.0          # playback: 100 s simulated per second shown
+MAX_TRADE_SECONDS = 24 * 3600.0   # bench trade --seconds: a simulated day per scene and point
 # The canvas keeps per pixel an RGB float colour (3 x 4 bytes), a depth and a coverage float (4 + 4)
 # and five float layers (5 x 4), and the output image is RGB uint8 (3 bytes).
 CANVAS_BYTES_PER_PIXEL = 3 * 4 + 4 + 4 + 5 * 4
@@ -100,7 +101,7 @@ def check_flags(args):
     if getattr(args, "size", None) is not None:
         _check_size(args.size)
     for flag, name, hi in (("--speed", "speed", MAX_SPEED), ("--budget-ms", "budget_ms", math.inf),
-                           ("--seconds", "seconds", 24 * 3600.0)):
+                           ("--seconds", "seconds", MAX_TRADE_SECONDS)):
         v = getattr(args, name, None)
         if v is not None and not (v > 0 and v <= hi and math.isfinite(v)):
             raise FlagError(flag, f"must be a number > 0{'' if hi == math.inf else f' and <= {hi:g}'}, got {v}")

@@ -1,5 +1,6 @@
 """The command line as a user meets it: summaries, JSON, and one-line errors with exit code 2."""
 import json
+import os
 import subprocess
 import sys
 
@@ -167,7 +168,10 @@ def test_vulkan_backend_runs_the_gpu_code_paths_and_agrees_with_the_cpu():
         assert r.returncode == 0, r.stderr[-3000:]
         runs[arch] = json.loads(r.stdout)
     if runs["vulkan"]["arch"] != "vulkan":
-        pytest.skip("no Vulkan device here (apt-get install mesa-vulkan-drivers)")
+        why = "no Vulkan device here (apt-get install mesa-vulkan-drivers)"
+        if os.environ.get("CI") == "true":      # CI installs lavapipe (.ci/run): missing it is a failure
+            pytest.fail(why)
+        pytest.skip(why)
     cpu, vk = runs["cpu"], runs["vulkan"]
     assert vk["finite"] and vk["features"] == cpu["features"] and vk["air_particles"] == cpu["air_particles"]
     for k in (0, 1):                                   # drift and fall speed of the snow

@@ -8,8 +8,9 @@ import pytest
 
 from conftest import ROOT
 from taichi_snow import Scene, Simulation
-from taichi_snow.camera import Camera
-from taichi_snow.canvas import CanvasRenderer, RenderOptions
+from taichi_snow.render import MAX_PIXELS, MAX_SIDE, Camera, RenderOptions
+from taichi_snow.render import palette
+from taichi_snow.render.canvas import CanvasRenderer
 
 W, H = 320, 180
 OUT = pathlib.Path(tempfile.gettempdir())
@@ -196,17 +197,60 @@ def test_big_mover_one_sphere_per_mover():
     assert window_share(img, row, col, orange) > 0.6
 
 
-@pytest.mark.parametrize("position, lookat", [
-    ((26.0, 12.0, 26.0), (60.0, 12.0, 26.0)),          # inside the domain, looking out
-    ((26.0, 10.0, 26.0), (26.0, 10.0, 0.0)),           # inside the building
-    ((26.0, 12.0, 80.0), (26.0, 60.0, 26.0)),          # looking up, no ground
-    ((26.0, -5.0, 80.0), (26.0, 12.0, 26.0)),          # below the ground
-])
-def test_odd_cameras_give_finite_frames(building, position, lookat):
-    _, _, canvas, _ = building
-    cam = Camera(np.array(position), np.array(lookat), 60.0)
-    img = canvas.render(cam, RenderOptions(show_air=True, show_vectors=True))
-    assert img.shape == (H, W, 3) and img.std() > 1
+def sky_like(img):
+    """Blue well above red, as the sky (b - r of 30 to 41) and nothing else: the ground is 11 to 20."""
+    sky_min = 255 * min(c[2] - c[0] for c in (palette.SKY_TOP, palette.SKY_HORIZON))
+    ground_max = 255 * max(c[2] - c[0] for c in (palette.GROUND, palette.GROUND_GRID, palette.GROUND_OUTSIDE))
+    assert sky_min > ground_max + 5
+    return img[..., 2].astype(int) - img[..., 0] > 0.5 * (sky_min + ground_max)
+
+
+def test_odd_cameras_show_what_is_there(building):
+    """Cameras inside the domain, inside the block, looking up and below the ground each see what
+    they should; with air and vectors on too, the frame is drawn and differs."""
+    scene, _, canvas, _ = building
+    box = scene.buildings[0].box
+
+    def frame(position, lookat):
+        cam = Camera(np.array(position), np.array(lookat), 60.0)
+        plain = canvas.render(cam, RenderOptions(snow_size=0.05))
+        busy = canvas.render(cam, RenderOptions(show_air=True, show_vectors=True))
+        assert busy.shape == (H, W, 3) and not np.array_equal(plain, busy)
+        return plain
+
+    out = frame((26.0, 12.0, 26.0), (60.0, 12.0, 26.0))       # inside the domain, looking out along +x
+    assert sky_like(out[:H // 4]).mean() > 0.8 and sky_like(out[-H // 4:]).mean() < 0.2
+    assert box.min[1] < 10.0 < box.max[1] and box.min[0] < 26.0 < box.max[0]
+    inside = frame((26.0, 10.0, 26.0), (26.0, 10.0, 0.0))      # inside the block: faces are one-sided,
+    assert sky_like(inside[:H // 4]).mean() > 0.8               # so it sees out: sky above, ground below
+    assert sky_like(inside[-H // 4:]).mean() < 0.2
+    up = frame((26.0, 12.0, 80.0), (26.0, 60.0, 26.0))         # looking up: sky fills the top half
+    assert sky_like(up[:H // 2]).mean() > 0.9
+    below = frame((26.0, -5.0, 80.0), (26.0, 12.0, 26.0))      # below the ground: its underside above,
+    assert below[:H // 4].mean() < 70                           # dark (no sun there), the sky below
+    assert sky_like(below[-H // 8:]).mean() > 0.9
+
+
+def test_frame_size_is_bounded(building):
+    _, sim, _, _ = building
+    for w, h in ((MAX_SIDE + 1, 16), (16, MAX_SIDE + 1), (MAX_SIDE, MAX_PIXELS // MAX_SIDE + 1), (0, 16),
+                 (100000, 100000)):
+        with pytest.raises(ValueError, match="frame size"):
+            CanvasRenderer(sim, w, h)
+
+
+def test_buffers_are_freed_on_close(building):
+    """Each renderer's buffers are one SNode tree; closing it frees the tree for the next one, so
+    building renderers in a loop does not run into Taichi's 512 trees per process."""
+    import taichi as ti
+    _, sim, _, camera = building
+    prog = ti.lang.impl.get_runtime().prog
+    CanvasRenderer(sim, 32, 16).close()
+    before = prog.get_snode_tree_size()           # the high-water mark of tree ids; freed ids are reused
+    for _ in range(20):
+        c = CanvasRenderer(sim, 32, 16)
+        c.close()
+    assert prog.get_snode_tree_size() == before
 
 
 def test_degenerate_camera_is_refused(building):

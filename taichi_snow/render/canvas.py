@@ -2,42 +2,41 @@
 
 One frame, composed in this order (all in kernels; Python only picks which kernels run):
 
-1. ``_background``: one thread per pixel casts a ray through the pixel centre and shades the sky
-   (a gradient by the ray's elevation), the ground plane y = 0 (a subtle grid every lattice spacing
-   over the domain footprint, a darker plane beyond, fading into the horizon), the building boxes
-   (slab method, Lambert shading with a fixed sun plus ambient) and the mover spheres (analytic,
-   with a highlight), with the buildings' and movers' shadows on everything. It writes the opaque
-   colour, the depth (view z: the distance along the camera's forward axis) and clears the
-   coverage buffers.
+1. ``_background``: one thread per pixel casts a ray through the pixel centre, finds the nearest
+   surface (``_nearest``) and shades it with that surface's function: ``_sky`` (a gradient by the
+   ray's elevation), ``_ground`` (the plane y = 0: a subtle grid every lattice spacing over the
+   domain footprint, a darker plane beyond, fading into the horizon), ``_box`` (the buildings, slab
+   method, Lambert shading with a fixed sun plus ambient) and ``_sphere`` (the movers, analytic, with
+   a highlight), with the buildings' and movers' shadows on everything. It writes the opaque colour,
+   the depth (view z: the distance along the camera's forward axis) and the surface id.
+   ``_antialias`` then shades the pixels on an edge between surfaces with 4 rays.
 2. Overlays rasterised per element, never per pixel over particles: the domain's 12 edges, air
-   particles (red free, purple fixed), snow discs and velocity vectors. Each writes *coverage* into
+   particles (red free, purple fixed: ``geometry.air_ranges``), snow discs and velocity vectors. Each writes *coverage* into
    its own integer layer with ``atomic_max``; max is order independent, so a multi-threaded run
    gives bit-identical images.
 3. ``_composite``: the layers are blended over the opaque colour in a fixed order and converted to
    uint8, row 0 at the top.
 
+What is drawn (boxes, frame, mover spheres, which air) comes from ``geometry`` and the colours from
+``palette``, which the GGUI renderer shares. The buffers live in one SNode tree that ``close()`` frees.
+
 The depth test everywhere compares view z; the ray cast uses the direction
 forward + sx * right + sy * up, whose forward component is 1, so its ray parameter *is* view z.
 """
-from dataclasses import dataclass
-
 import numpy as np
 import taichi as ti
 
-from . import lattice
-from .runtime import fill
+from .. import runtime
+from ..runtime import fill
+from . import palette
+from .geometry import AIR_RADIUS, MoverSpheres, air_ranges, building_boxes, frame_edges
+from .options import RenderOptions, check_size
 
 # Coverage layers, blended in this order over the opaque background.
 WIRE, AIR_FIXED, AIR_FREE, SNOW, VECTOR = range(5)
 N_LAYERS = 5
-# colour (RGB, 0..1) and peak opacity of each layer
-LAYER_COLOUR = (
-    (0.86, 0.90, 0.96),   # domain wire frame: thin light lines
-    (0.58, 0.22, 0.78),   # fixed air (layers, walls): purple
-    (0.92, 0.12, 0.10),   # free air: red
-    (1.00, 1.00, 1.00),   # snow: white
-    (0.06, 0.12, 0.42),   # velocity vectors: dark blue
-)
+# colour and peak opacity of each layer
+LAYER_COLOUR = (palette.FRAME, palette.FIXED_AIR, palette.FREE_AIR, palette.SNOW, palette.VECTOR)
 LAYER_ALPHA = (0.55, 0.95, 0.95, 1.0, 0.85)
 FULL = 65535                    # coverage quantum: a fully covered pixel
 
@@ -47,119 +46,63 @@ MAX_DISC_PX = 40.0              # a flake right at the lens is capped to this ra
 MAX_LINE_STEPS = 8192
 TILE = 8                        # pixels per side of a tile of the coarse depth buffer
 
-SKY_TOP = (0.24, 0.30, 0.40)
-SKY_HORIZON = (0.63, 0.69, 0.75)
-GROUND = (0.33, 0.38, 0.39)     # inside the domain's footprint (blue-grey, a touch of green)
-GROUND_GRID = (0.47, 0.53, 0.55)
-GROUND_OUTSIDE = (0.19, 0.21, 0.23)
-BUILDING = (0.74, 0.37, 0.25)   # warm brick
-MOVER = (1.00, 0.52, 0.08)      # orange
-LIGHT = (0.55, 0.75, 0.22)      # towards the sun (normalised below): top, +z and +x faces all differ
-AMBIENT = 0.34
-SHADOW = 0.45                   # the sun's share left in a shadow
-
-
-@dataclass
-class RenderOptions:
-    show_air: bool = False        # free air red, fixed air (kind 1 layers/walls) purple
-    show_vectors: bool = False    # snow velocity vectors, length = vel * vector_scale seconds
-    show_buildings: bool = True
-    vector_scale: float = 0.5
-    snow_size: float = 0.35       # flake radius in metres (projected; at least 1 pixel)
-
-
-def _sphere_list(sim):
-    """Air indices and radii of the mover spheres, and each chosen particle's offset from its path point.
-
-    At most 8 mover particles: one sphere of radius reach*spacing each. More (movers with a radius):
-    one sphere per mover at its path point, radius mover.radius + reach*spacing, taken from the
-    particle with zero offset (lattice.sphere_offsets always holds the centre), so periodic wrap
-    needs no care; failing that, from the first particle minus its offset (wrapped in the kernel).
-    """
-    if sim.air is None or not sim.scene.movers:
-        return [], [], []
-    kind = sim.layout.air_kind
-    reach = float(sim.scene.snow.reach * sim.scene.domain.spacing)
-    movers = np.flatnonzero(kind == lattice.MOVER)
-    if len(movers) == 0:
-        return [], [], []
-    if len(movers) <= 8:
-        return [int(i) for i in movers], [reach] * len(movers), [np.zeros(3)] * len(movers)
-    idx, rad, off = [], [], []
-    for m, cfg in enumerate(sim.scene.movers):
-        mine = movers[sim.layout.mover_id[movers] == m]
-        if len(mine) == 0:
-            continue
-        o = sim.layout.mover_offset[mine]
-        centre = np.flatnonzero(np.all(np.abs(o) < 1e-9, axis=1))
-        k = int(mine[centre[0]]) if len(centre) else int(mine[0])
-        idx.append(k)
-        rad.append(float(cfg.radius) + reach)
-        off.append(np.zeros(3) if len(centre) else np.asarray(sim.layout.mover_offset[k], float))
-    return idx, rad, off
+# What a centre ray hit (the surface id adds which box face, which sphere, and whether in shadow).
+SKY_HIT, GROUND_HIT, BOX_HIT, SPHERE_HIT = range(4)
+SKY_ELEVATION = 0.5             # the sky reaches its top colour at this sine of the elevation
+GRID_WIDTH = 0.03               # their least width, in spacings
+GRID_FADE = 0.35                # they fade out where a pixel covers this many spacings of ground
+GROUND_SUN = 0.45               # the open ground's shade is 1 - GROUND_SUN out of the sun, 1 in it
+SPECULAR, SPECULAR_POWER = 0.45, 40     # the movers' highlight
+SHADOW_BIAS = 1e-3              # shadow rays start this far (relative) off the surface
 
 
 @ti.data_oriented
 class CanvasRenderer:
+    """Draws one Simulation. Its buffers live in one SNode tree (runtime.arena) that close() frees."""
+
     def __init__(self, sim, width: int = 1280, height: int = 720):
+        check_size(width, height)
         self.sim = sim
         self.width, self.height = int(width), int(height)
-        if self.width < 1 or self.height < 1:
-            raise ValueError("width and height must be positive")
         H, W = self.height, self.width
         scene = sim.scene
         self.size = tuple(float(s) for s in scene.domain.size)
         self.spacing = float(scene.domain.spacing)
-        self.periodic = tuple(bool(p) for p in sim.periodic)
-        light = np.asarray(LIGHT, float)
-        self.light = tuple(float(x) for x in light / np.linalg.norm(light))
-
-        self.colour = ti.Vector.field(3, float, (H, W))      # opaque background
-        self.depth = ti.field(float, (H, W))                 # view z of the opaque surface
-        self.surface = ti.field(ti.i32, (H, W))              # which surface the centre ray hit
-        self.cov = ti.field(ti.i32, (N_LAYERS, H, W))        # coverage of each overlay, 0..FULL
-        self.tile_depth = ti.field(float, (-(-H // TILE), -(-W // TILE)))   # nearest opaque z per tile
-        self.tile_full = ti.field(ti.i32, (-(-H // TILE), -(-W // TILE)))   # fully snow-covered pixels
-
-        self.n_boxes = len(scene.buildings)
-        self.box_lo = ti.Vector.field(3, float, max(1, self.n_boxes))
-        self.box_hi = ti.Vector.field(3, float, max(1, self.n_boxes))
-        if self.n_boxes:
-            fill(self.box_lo, np.array([b.box.min for b in scene.buildings]))
-            fill(self.box_hi, np.array([b.box.max for b in scene.buildings]))
-
-        idx, rad, off = _sphere_list(sim)
-        self.n_spheres = len(idx)
-        ns = max(1, self.n_spheres)
-        self.sphere_idx = ti.field(ti.i32, ns)
-        self.sphere_rad = ti.field(float, ns)
-        self.sphere_off = ti.Vector.field(3, float, ns)
-        self.sphere_c = ti.Vector.field(3, float, ns)      # centres, refreshed every frame from the air
-        if self.n_spheres:
-            fill(self.sphere_idx, np.array(idx))
-            fill(self.sphere_rad, np.array(rad))
-            fill(self.sphere_off, np.array(off).reshape(-1, 3))
-
-        self.edges = ti.Vector.field(3, float, (12, 2))
-        s = np.asarray(self.size)
-        corners = np.array([[i, j, k] for i in (0, 1) for j in (0, 1) for k in (0, 1)], float) * s
-        pairs = [(a, b) for a in range(8) for b in range(a + 1, 8) if bin(a ^ b).count("1") == 1]
-        fill(self.edges, np.stack([corners[[a, b]] for a, b in pairs]))
+        self.light = palette.SUN
+        boxes = building_boxes(scene)
+        self.n_boxes = len(boxes)
+        with runtime.arena() as self._arena:
+            self.colour = runtime.vector(3, float, (H, W))      # opaque background
+            self.depth = runtime.field(float, (H, W))           # view z of the opaque surface
+            self.surface = runtime.field(ti.i32, (H, W))        # which surface the centre ray hit
+            self.cov = runtime.field(ti.i32, (N_LAYERS, H, W))  # coverage of each overlay, 0..FULL
+            tiles = (-(-H // TILE), -(-W // TILE))
+            self.tile_depth = runtime.field(float, tiles)       # nearest opaque z per tile
+            self.tile_full = runtime.field(ti.i32, tiles)       # fully snow-covered pixels per tile
+            self.box_lo = runtime.vector(3, float, max(1, self.n_boxes))
+            self.box_hi = runtime.vector(3, float, max(1, self.n_boxes))
+            if self.n_boxes:
+                fill(self.box_lo, np.array([lo for lo, _ in boxes]))
+                fill(self.box_hi, np.array([hi for _, hi in boxes]))
+            self.spheres = MoverSpheres(sim)
+            self.edges = runtime.vector(3, float, (12, 2))
+            fill(self.edges, frame_edges(self.size))
+        self.n_spheres = self.spheres.n
+        self.sphere_c, self.sphere_rad = self.spheres.c, self.spheres.rad
 
         self._background_key = None          # camera, buildings and spheres of the last background
         self.n_snow = int(sim.snow.count)
         self.snow_pos, self.snow_vel = sim.snow.pos, sim.snow.vel
         self.n_air = int(sim.air.count) if sim.air is not None else 0
         if sim.air is not None:
-            self.air_pos, self.air_kind = sim.air.pos, sim.air.kind
+            self.air_pos = sim.air.pos
+            self._air_shown = {b: air_ranges(sim.layout, b) for b in (False, True)}
+
+    def close(self):
+        """Free the renderer's buffers; it is unusable after."""
+        self._arena.destroy()
 
     # ---------------------------------------------------------------- small device helpers
-    @ti.func
-    def _sky(self, d):
-        e = d[1] / d.norm()
-        t = ti.min(ti.max(e / 0.5, 0.0), 1.0)
-        return ti.Vector(SKY_HORIZON) * (1.0 - t) + ti.Vector(SKY_TOP) * t
-
     @ti.func
     def _box_hit(self, o, d, lo, hi, tmin):
         """Entry t and face normal of the ray o + t d into the box [lo, hi]; t = FAR when missed."""
@@ -217,81 +160,117 @@ class CanvasRenderer:
         return hit
 
     # ---------------------------------------------------------------- 1. the opaque background
-    @ti.kernel
-    def _place_spheres(self):
-        for s in range(self.n_spheres):
-            c = self.air_pos[self.sphere_idx[s]] - self.sphere_off[s]
-            for a in ti.static(range(3)):
-                if ti.static(self.periodic[a]):
-                    c[a] -= self.size[a] * ti.floor(c[a] / self.size[a])
-            self.sphere_c[s] = c
-
     @ti.func
-    def _shade(self, cam, d, focal, boxes):
-        """Colour, view z and surface id of the ray cam + t d (d's forward component is 1)."""
-        L = ti.Vector(self.light)
-        sp = self.spacing
-        fog_len = 3.0 * (self.size[0] + self.size[1] + self.size[2])
-        dn = d.normalized()
-        col = self._sky(d)
+    def _nearest(self, cam, d, boxes):
+        """The nearest surface along cam + t d: its t (FAR for the sky), kind (*_HIT), normal and id."""
         t_best = FAR
         n = ti.Vector([0.0, 1.0, 0.0])
-        base = ti.Vector([0.0, 0.0, 0.0])
-        what = 0                                  # 0 sky, 1 ground, 2 box, 3 sphere
+        what = SKY_HIT
         ident = 0
         if ti.abs(d[1]) > 1e-12:
             tg = -cam[1] / d[1]
             if tg > NEAR:
-                t_best, what = tg, 1
+                t_best, what = tg, GROUND_HIT
         if boxes != 0:
             for k in range(self.n_boxes):
                 t, nb = self._box_hit(cam, d, self.box_lo[k], self.box_hi[k], NEAR)
                 if t < t_best:
-                    t_best, n, what = t, nb, 2
+                    t_best, n, what = t, nb, BOX_HIT
                     ident = 16 + 8 * k + ti.cast(nb.dot(ti.Vector([1.0, 2.0, 3.0])) + 3.0, ti.i32)
         for s in range(self.n_spheres):
             t = self._sphere_hit(cam, d, self.sphere_c[s], self.sphere_rad[s], NEAR)
             if t < t_best:
-                t_best, what = t, 3
+                t_best, what = t, SPHERE_HIT
                 n = ((cam + t * d) - self.sphere_c[s]) / self.sphere_rad[s]
                 ident = (1 << 20) + s
-        if what != 0:
-            p = cam + t_best * d
+        return t_best, what, n, ident
+
+    @ti.func
+    def _sunlit(self, p, n, t, boxes):
+        """max(n . sun, 0), and whether p is in a shadow (the sun's share then drops to SHADOW)."""
+        L = ti.Vector(self.light)
+        lam = ti.max(n.dot(L), 0.0)
+        shadow = False
+        if lam > 0.0 and self._occluded(p + n * SHADOW_BIAS * (1.0 + t * SHADOW_BIAS), L, boxes):
+            shadow = True
+            lam *= palette.SHADOW
+        return lam, shadow
+
+    @ti.func
+    def _fogged(self, col, t, dn_norm):
+        fog = 1.0 - ti.exp(-t * dn_norm / (palette.FOG_SIDES * (self.size[0] + self.size[1] + self.size[2])))
+        return col * (1.0 - fog) + ti.Vector(palette.SKY_HORIZON) * fog
+
+    @ti.func
+    def _sky(self, d):
+        """A gradient by the ray's elevation, horizon to top."""
+        e = d[1] / d.norm()
+        t = ti.min(ti.max(e / SKY_ELEVATION, 0.0), 1.0)
+        return ti.Vector(palette.SKY_HORIZON) * (1.0 - t) + ti.Vector(palette.SKY_TOP) * t
+
+    @ti.func
+    def _ground(self, cam, d, t, focal, boxes):
+        """The plane y = 0: a grid every spacing over the domain's footprint, anti-aliased by the
+        pixel's footprint on the ground and fading where it would alias; darker beyond the footprint.
+        It keeps its colour in the sun and drops by GROUND_SUN in a shadow."""
+        sp = self.spacing
+        dn = d.normalized()
+        p = cam + t * d
+        n = ti.Vector([0.0, 1.0, 0.0]) if cam[1] >= 0.0 else ti.Vector([0.0, -1.0, 0.0])
+        ident = 2
+        base = ti.Vector(palette.GROUND_OUTSIDE)
+        if 0.0 <= p[0] <= self.size[0] and 0.0 <= p[2] <= self.size[2]:
+            ident = 1
+            px = t / focal / ti.max(ti.abs(dn[1]), 0.25)
+            width = ti.max(0.5 * px, GRID_WIDTH * sp)
+            gx = ti.abs(p[0] / sp - ti.round(p[0] / sp)) * sp
+            gz = ti.abs(p[2] / sp - ti.round(p[2] / sp)) * sp
+            line = ti.max(ti.max(1.0 - gx / width, 0.0), ti.max(1.0 - gz / width, 0.0))
+            fade = ti.min(ti.max(1.0 - px / (GRID_FADE * sp), 0.0), 1.0) * ti.min(GRID_WIDTH * sp / width, 1.0)
+            w = ti.min(line * (0.35 + 0.65 * fade), 1.0) * palette.GRID_OPACITY
+            base = ti.Vector(palette.GROUND) * (1.0 - w) + ti.Vector(palette.GROUND_GRID) * w
+        lam, shadow = self._sunlit(p, n, t, boxes)
+        if shadow:
+            ident += 1 << 24
+        shade = (1.0 - GROUND_SUN) + GROUND_SUN * lam / ti.max(self.light[1], 1e-6)
+        return self._fogged(base * shade, t, dn.norm()), ident
+
+    @ti.func
+    def _box(self, cam, d, t, n, ident, boxes):
+        """A building face: Lambert shading with the sun plus ambient, and shadows."""
+        p = cam + t * d
+        lam, shadow = self._sunlit(p, n, t, boxes)
+        if shadow:
+            ident += 1 << 24
+        shade = palette.AMBIENT + (1.0 - palette.AMBIENT) * lam
+        return self._fogged(ti.Vector(palette.BUILDING) * shade, t, d.normalized().norm()), ident
+
+    @ti.func
+    def _sphere(self, cam, d, t, n, ident, boxes):
+        """A mover sphere: Lambert shading, shadows and a highlight (none in a shadow)."""
+        L = ti.Vector(self.light)
+        dn = d.normalized()
+        p = cam + t * d
+        spec = ti.max(n.dot((L - dn).normalized()), 0.0) ** SPECULAR_POWER * SPECULAR
+        lam, shadow = self._sunlit(p, n, t, boxes)
+        if shadow:
+            ident += 1 << 24
             spec = 0.0
-            if what == 1:
-                n = ti.Vector([0.0, 1.0, 0.0]) if cam[1] >= 0.0 else ti.Vector([0.0, -1.0, 0.0])
-                if 0.0 <= p[0] <= self.size[0] and 0.0 <= p[2] <= self.size[2]:
-                    ident = 1
-                    # grid lines every spacing, anti-aliased by the pixel's footprint on the ground
-                    px = t_best / focal / ti.max(ti.abs(dn[1]), 0.25)
-                    width = ti.max(0.5 * px, 0.03 * sp)
-                    gx = ti.abs(p[0] / sp - ti.round(p[0] / sp)) * sp
-                    gz = ti.abs(p[2] / sp - ti.round(p[2] / sp)) * sp
-                    line = ti.max(ti.max(1.0 - gx / width, 0.0), ti.max(1.0 - gz / width, 0.0))
-                    fade = ti.min(ti.max(1.0 - px / (0.35 * sp), 0.0), 1.0) * ti.min(0.03 * sp / width, 1.0)
-                    w = ti.min(line * (0.35 + 0.65 * fade), 1.0) * 0.8
-                    base = ti.Vector(GROUND) * (1.0 - w) + ti.Vector(GROUND_GRID) * w
-                else:
-                    ident = 2
-                    base = ti.Vector(GROUND_OUTSIDE)
-            elif what == 2:
-                base = ti.Vector(BUILDING)
-            else:
-                base = ti.Vector(MOVER)
-                h = (L - dn).normalized()
-                spec = ti.max(n.dot(h), 0.0) ** 40 * 0.45
-            lam = ti.max(n.dot(L), 0.0)
-            if lam > 0.0 and self._occluded(p + n * 1e-3 * (1.0 + t_best * 1e-3), L, boxes):
-                lam *= SHADOW
-                spec = 0.0
-                ident += 1 << 24
-            shade = AMBIENT + (1.0 - AMBIENT) * lam
-            if what == 1:
-                shade = 0.55 + 0.45 * lam / ti.max(L[1], 1e-6)   # the open ground keeps its colour in the sun
-            col = base * shade + spec
-            fog = 1.0 - ti.exp(-t_best * dn.norm() / fog_len)
-            col = col * (1.0 - fog) + ti.Vector(SKY_HORIZON) * fog
-        return col, t_best, ident
+        shade = palette.AMBIENT + (1.0 - palette.AMBIENT) * lam
+        return self._fogged(ti.Vector(palette.MOVER) * shade + spec, t, dn.norm()), ident
+
+    @ti.func
+    def _shade(self, cam, d, focal, boxes):
+        """Colour, view z and surface id of the ray cam + t d (d's forward component is 1)."""
+        t, what, n, ident = self._nearest(cam, d, boxes)
+        col = self._sky(d)
+        if what == GROUND_HIT:
+            col, ident = self._ground(cam, d, t, focal, boxes)
+        elif what == BOX_HIT:
+            col, ident = self._box(cam, d, t, n, ident, boxes)
+        elif what == SPHERE_HIT:
+            col, ident = self._sphere(cam, d, t, n, ident, boxes)
+        return col, t, ident
 
     @ti.func
     def _ray(self, right, up, fwd, focal, x, y):
@@ -482,16 +461,11 @@ class CanvasRenderer:
 
     @ti.kernel
     def _air(self, cam: ti.math.vec3, right: ti.math.vec3, up: ti.math.vec3, fwd: ti.math.vec3, focal: float,
-             radius: float, with_buildings: ti.i32):
-        for q in range(self.n_air):
-            k = self.air_kind[q]
-            layer = -1
-            if k == lattice.FREE:
-                layer = AIR_FREE
-            elif k == lattice.LAYER or k == lattice.WALL or (k == lattice.BUILDING and with_buildings == 0):
-                layer = AIR_FIXED
-            if layer >= 0:
-                self._disc(layer, ti.cast(self.air_pos[q], float), radius, cam, right, up, fwd, focal, False)
+             radius: float, n_free: ti.i32, fixed_hi: ti.i32):
+        """Free air [0, n_free) red, fixed air [n_free, fixed_hi) purple (geometry.air_ranges)."""
+        for q in range(fixed_hi):
+            layer = AIR_FREE if q < n_free else AIR_FIXED
+            self._disc(layer, ti.cast(self.air_pos[q], float), radius, cam, right, up, fwd, focal, False)
 
     @ti.kernel
     def _snow(self, cam: ti.math.vec3, right: ti.math.vec3, up: ti.math.vec3, fwd: ti.math.vec3, focal: float,
@@ -520,8 +494,9 @@ class CanvasRenderer:
             out[i, j] = ti.cast(c * 255.0 + 0.5, ti.u8)
 
     # ---------------------------------------------------------------- the frame
-    def render(self, camera, options: RenderOptions = RenderOptions()) -> np.ndarray:
+    def render(self, camera, options: RenderOptions = None) -> np.ndarray:
         """The frame as a (height, width, 3) uint8 array, row 0 at the top."""
+        options = RenderOptions() if options is None else options
         with np.errstate(invalid="ignore", divide="ignore"):
             r, u, f = camera.basis()
         pos = np.asarray(camera.position, float)
@@ -540,7 +515,7 @@ class CanvasRenderer:
         layers |= (1 << VECTOR) if vectors else 0
         key = (tuple(pos), tuple(r), tuple(u), tuple(f), focal, boxes)
         if self.n_spheres:
-            self._place_spheres()
+            self.spheres.place()
             key += tuple(self.sphere_c.to_numpy()[: self.n_spheres].ravel())
         if key != self._background_key:      # the opaque background is redrawn only when it changes
             self._background(*view, boxes)
@@ -550,7 +525,8 @@ class CanvasRenderer:
         self._tiles()
         self._wire(*view)
         if air:
-            self._air(*view, 0.1 * self.spacing, boxes)
+            (_, n_free), (_, fixed_hi) = self._air_shown[bool(boxes)]
+            self._air(*view, AIR_RADIUS * self.spacing, n_free, fixed_hi)
         if snow:
             self._snow(*view, float(options.snow_size))
         if vectors:

@@ -6,7 +6,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .scene import default_camera
+from ..scene import default_camera
 
 
 @dataclass

@@ -1,0 +1,161 @@
+"""What both renderers draw, decided once: boxes, the domain frame, the ground, the air shown and the
+mover spheres. The canvas ray-casts these; GGUI turns them into meshes, lines and particles.
+"""
+import numpy as np
+import taichi as ti
+
+from .. import lattice, runtime
+from ..runtime import fill
+
+AIR_RADIUS = 0.1            # an air particle is drawn as a ball of this many lattice spacings
+MAX_PARTICLE_SPHERES = 8    # up to this many mover particles each get a sphere; more: one per mover
+GROUND_REACH = 64.0         # GGUI's ground plane reaches this many domain sides beyond the domain
+GRID_LIFT = 0.01            # GGUI's ground lines sit this many spacings above the plane (no z-fighting)
+
+# (corner picks of min(0)/max(1) per axis) for each face, and its outward normal
+_BOX_FACES = [
+    ((0, 0, 0), (0, 1, 0), (0, 1, 1), (0, 0, 1)), ((1, 0, 0), (1, 0, 1), (1, 1, 1), (1, 1, 0)),
+    ((0, 0, 0), (0, 0, 1), (1, 0, 1), (1, 0, 0)), ((0, 1, 0), (1, 1, 0), (1, 1, 1), (0, 1, 1)),
+    ((0, 0, 0), (1, 0, 0), (1, 1, 0), (0, 1, 0)), ((0, 0, 1), (0, 1, 1), (1, 1, 1), (1, 0, 1)),
+]
+_NORMALS = [(-1, 0, 0), (1, 0, 0), (0, -1, 0), (0, 1, 0), (0, 0, -1), (0, 0, 1)]
+
+
+def building_boxes(scene):
+    """(min, max) corners of each building box, float64 arrays."""
+    return [(np.asarray(b.box.min, float), np.asarray(b.box.max, float)) for b in scene.buildings]
+
+
+def box_mesh(boxes):
+    """Flat-shaded triangles for axis-aligned boxes: vertices, normals, indices (NumPy)."""
+    verts, norms, idx = [], [], []
+    for lo, hi in boxes:
+        lohi = np.stack([lo, hi])
+        for face, n in zip(_BOX_FACES, _NORMALS):
+            base = len(verts)
+            for c in face:
+                verts.append([lohi[c[0], 0], lohi[c[1], 1], lohi[c[2], 2]])
+                norms.append(n)
+            idx += [base, base + 1, base + 2, base, base + 2, base + 3]
+    return (np.array(verts, np.float32).reshape(-1, 3), np.array(norms, np.float32).reshape(-1, 3),
+            np.array(idx, np.int32))
+
+
+def frame_edges(size):
+    """The 12 edges of the domain box [0, size], shape (12, 2, 3)."""
+    corners = np.array([[i, j, k] for i in (0, 1) for j in (0, 1) for k in (0, 1)], float) * np.asarray(size, float)
+    pairs = [(a, b) for a in range(8) for b in range(a + 1, 8) if bin(a ^ b).count("1") == 1]
+    return np.stack([corners[[a, b]] for a, b in pairs])
+
+
+def ground_mesh(size):
+    """The ground plane y = 0 as upward quads on a grid whose centre cell is the domain's footprint
+    and whose other cells grow geometrically out to GROUND_REACH domain sides (far enough for the
+    fog to hide its edge; the canvas's plane is unbounded). Returns vertices, normals, indices and a
+    per-vertex flag: 1 on the footprint, 0 beyond (quads share no vertices, so the colours keep apart)."""
+    sx, sz = float(size[0]), float(size[2])
+    side = max(sx, sz)
+    steps = side * 2.0 ** np.arange(int(np.ceil(np.log2(GROUND_REACH))) + 1)
+    xs = np.concatenate([-steps[::-1], [0.0, sx], sx + steps])
+    zs = np.concatenate([-steps[::-1], [0.0, sz], sz + steps])
+    centre = (len(steps), len(steps))
+    verts, flag, idx = [], [], []
+    for i in range(len(xs) - 1):
+        for k in range(len(zs) - 1):
+            x0, x1, z0, z1 = xs[i], xs[i + 1], zs[k], zs[k + 1]
+            base = len(verts)
+            verts += [[x0, 0.0, z0], [x0, 0.0, z1], [x1, 0.0, z1], [x1, 0.0, z0]]
+            flag += [float((i, k) == centre)] * 4
+            idx += [base, base + 1, base + 2, base, base + 2, base + 3]
+    v = np.array(verts, np.float32)
+    return v, np.tile(np.float32([0.0, 1.0, 0.0]), (len(v), 1)), np.array(idx, np.int32), np.array(flag)
+
+
+def ground_grid(size, spacing):
+    """Line vertex pairs of the grid every lattice spacing over the footprint, as the canvas draws it."""
+    sx, sz, sp = float(size[0]), float(size[2]), float(spacing)
+    y = GRID_LIFT * sp
+    xs = np.arange(0.0, sx + 1e-9 * sp, sp)
+    zs = np.arange(0.0, sz + 1e-9 * sp, sp)
+    segs = [[[x, y, 0.0], [x, y, sz]] for x in xs] + [[[0.0, y, z], [sx, y, z]] for z in zs]
+    return np.array(segs, np.float32).reshape(-1, 3)
+
+
+def air_ranges(layout, show_buildings):
+    """The air particles drawn, as index ranges of the kind-sorted air (free, then layers and walls,
+    then building, then mover particles): (free_lo, free_hi), (fixed_lo, fixed_hi). Free air is drawn
+    red; fixed air purple, with the building's particles among it only while the boxes are hidden.
+    Mover particles are drawn as the mover spheres instead."""
+    kind = layout.air_kind
+    n_free = int(np.searchsorted(kind, lattice.FREE, side="right")) if len(kind) else 0
+    first_building = n_free + int(np.count_nonzero((kind == lattice.LAYER) | (kind == lattice.WALL)))
+    first_mover = first_building + int(np.count_nonzero(kind == lattice.BUILDING))
+    return (0, n_free), (n_free, first_building if show_buildings else first_mover)
+
+
+def mover_spheres(sim):
+    """Air indices and radii of the mover spheres, and each chosen particle's offset from its path point.
+
+    At most MAX_PARTICLE_SPHERES mover particles: one sphere of radius reach x spacing each. More
+    (movers with a radius): one sphere per mover at its path point, radius mover.radius + reach x
+    spacing, taken from the particle with zero offset (lattice.sphere_offsets always holds the centre),
+    so periodic wrap needs no care; failing that, from the first particle minus its offset (wrapped).
+    """
+    if sim.air is None or not sim.scene.movers:
+        return [], [], []
+    kind = sim.layout.air_kind
+    reach = float(sim.scene.snow.reach * sim.scene.domain.spacing)
+    movers = np.flatnonzero(kind == lattice.MOVER)
+    if len(movers) == 0:
+        return [], [], []
+    if len(movers) <= MAX_PARTICLE_SPHERES:
+        return [int(i) for i in movers], [reach] * len(movers), [np.zeros(3)] * len(movers)
+    idx, rad, off = [], [], []
+    for m, cfg in enumerate(sim.scene.movers):
+        mine = movers[sim.layout.mover_id[movers] == m]
+        if len(mine) == 0:
+            continue
+        o = sim.layout.mover_offset[mine]
+        centre = np.flatnonzero(np.all(np.abs(o) < 1e-9, axis=1))
+        k = int(mine[centre[0]]) if len(centre) else int(mine[0])
+        idx.append(k)
+        rad.append(float(cfg.radius) + reach)
+        off.append(np.zeros(3) if len(centre) else np.asarray(sim.layout.mover_offset[k], float))
+    return idx, rad, off
+
+
+@ti.data_oriented
+class MoverSpheres:
+    """The mover spheres of a Simulation as fields (made in the caller's runtime.arena), with their
+    centres placed from the air every frame by `place()`."""
+
+    def __init__(self, sim, dtype=float):
+        idx, rad, off = mover_spheres(sim)
+        self.n = len(idx)
+        self.max_radius = max(rad, default=0.0)
+        ns = max(1, self.n)
+        self.size = tuple(float(s) for s in sim.scene.domain.size)
+        self.periodic = tuple(bool(p) for p in sim.periodic)
+        self.air_pos = sim.air.pos if sim.air is not None else None
+        self.dtype = dtype
+        self.idx = runtime.field(ti.i32, ns)
+        self.rad = runtime.field(dtype, ns)
+        self.off = runtime.vector(3, dtype, ns)
+        self.c = runtime.vector(3, dtype, ns)        # centres, refreshed by place()
+        if self.n:
+            fill(self.idx, np.array(idx))
+            fill(self.rad, np.array(rad))
+            fill(self.off, np.array(off).reshape(-1, 3))
+
+    def place(self):
+        if self.n:
+            self._place()
+
+    @ti.kernel
+    def _place(self):
+        for s in range(self.n):
+            c = self.air_pos[self.idx[s]] - self.off[s]
+            for a in ti.static(range(3)):
+                if ti.static(self.periodic[a]):
+                    c[a] -= self.size[a] * ti.floor(c[a] / self.size[a])
+            self.c[s] = ti.cast(c, self.dtype)

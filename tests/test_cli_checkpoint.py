@@ -28,11 +28,12 @@ def test_resumed_run_equals_the_straight_run_bit_for_bit_on_any_thread_count(tmp
     assert second["steps"] == whole["steps"] == 200
     for key in ("snow_respawned_ground", "snow_respawned_collision"):
         assert 0 < first[key] < second[key] == whole[key]           # respawns in both halves
-    a, b = checkpoint(straight), checkpoint(resumed)
-    assert sorted(a) == sorted(b) and {"snow_pos", "snow_vel", "air_pos", "air_vel"} <= set(a)
+    a, b, h = checkpoint(straight), checkpoint(resumed), checkpoint(half)
+    positions = [k for k in a if "pos" in k]            # the state arrays (names are the checkpoint's)
+    assert sorted(a) == sorted(b) == sorted(h) and len(positions) >= 2
     differ = [k for k in a if a[k].dtype != b[k].dtype or a[k].shape != b[k].shape or a[k].tobytes() != b[k].tobytes()]
     assert differ == []
-    assert not np.array_equal(checkpoint(half)["snow_pos"], a["snow_pos"])   # the second half did move
+    assert all(not np.array_equal(h[k], a[k]) for k in positions)          # the second half did move
 
 
 def test_resume_refuses_another_scene_and_scene_flags(tmp_path):

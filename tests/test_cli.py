@@ -43,8 +43,12 @@ def test_simulate_json_is_one_object_with_the_contract_keys(tmp_path):
     assert KEYS <= set(stats)
     assert stats["steps"] == 30 and stats["finite"] is True
     assert stats["air_particles"] == {"free": 994, "fixed": 333, "building": 25, "mover": 0}
-    state = np.load(out)
-    assert state["snow_pos"].shape == (1000, 3) and np.isfinite(state["air_vel"]).all()
+    from taichi_snow import Simulation
+    with Simulation.load(out) as sim:                 # --out writes a checkpoint
+        snap = sim.snapshot()
+        assert sim.steps_done == 30 and sim.scene.name == "building"
+        assert snap["snow_pos"].shape == (1000, 3) and np.isfinite(snap["air_vel"]).all()
+        assert sim.stats()["snow_mean_velocity"] == stats["snow_mean_velocity"]
 
 
 BAD = {

@@ -4,8 +4,6 @@ import hashlib
 import json
 import os
 
-import pytest
-
 from taichi_snow import cli, data
 
 from conftest import ROOT
@@ -78,15 +76,20 @@ def test_run_hands_the_playback_speed_to_the_window(monkeypatch, capsys):
     assert cli.main(["run", "calm"]) == 0 and seen["speed"] == 1.0
 
 
-@pytest.mark.parametrize("json_out", [False, True])
-def test_progress_on_a_long_run_goes_to_stderr_and_never_into_json(monkeypatch, capsys, json_out):
+def test_progress_on_a_long_run_goes_to_stderr_and_never_into_json(monkeypatch, capsys):
     monkeypatch.setattr(cli, "LONG_RUN", 20)       # stderr is not a terminal here: only a long run shows it
-    argv = ["simulate", "calm", "--steps", "24"] + (["--json"] if json_out else [])
-    assert cli.main(argv) == 0
+    assert cli.main(["simulate", "calm", "--steps", "24"]) == 0
     out, err = capsys.readouterr()
-    if json_out:
-        assert json.loads(out)["steps"] == 24 and "24/24" not in err
-    else:
-        assert "24/24" in err and "step/s" in err and "24/24" not in out
-    assert cli.main(["simulate", "calm", "--steps", "19"]) == 0
-    assert "19/19" not in capsys.readouterr().err
+    assert "24/24" in err and "step/s" in err and "24/24" not in out
+    assert cli.main(["simulate", "calm", "--steps", "24", "--json"]) == 0
+    out, err = capsys.readouterr()
+    assert json.loads(out)["steps"] == 24 and "24/24" not in err
+
+
+def test_progress_shows_on_a_terminal_or_for_a_long_run(monkeypatch):
+    args = cli.build_parser().parse_args(["simulate", "calm"])
+    for tty, steps, json_out, shown in [(False, cli.LONG_RUN - 1, False, False), (False, cli.LONG_RUN, False, True),
+                                        (False, 4800, True, False), (True, 10, False, True), (True, 10, True, True)]:
+        monkeypatch.setattr(cli.sys.stderr, "isatty", lambda: tty)
+        args.json = json_out
+        assert cli._progress(args, steps) is shown

@@ -8,18 +8,21 @@ import taichi as ti
 
 from . import runtime
 
+from .accumulate import ChunkSums
 from .binning import Grid, wrap
 from .runtime import fill
 from .weights import w1, w2
 
 REPULSION_NS = 1000   # per particle and step, ~108 candidates over the half stencil (for serial loops)
+R_FLOOR = 0.05        # stable: pair distances below this many spacings count as this far (w1 finite)
 
 
 @ti.data_oriented
 class Air:
     force_atomic = False      # tests: run the GPU's atomic repulsion sums on the CPU
 
-    def __init__(self, scene, layout, wind, cell_min: float, periodic):
+    def __init__(self, scene, layout, wind, cell_min: float, cfg):
+        periodic = cfg.periodic
         self.count = len(layout.air_pos)
         self.n_free = layout.n_free
         self.size = tuple(float(s) for s in scene.domain.size)
@@ -27,8 +30,8 @@ class Air:
         self.re = float(scene.air.reach * scene.domain.spacing)
         self.wind = wind
         self.has_wind = wind.n > 0
-        self.stable = scene.time.integrator == "stable"
-        self.r_floor = 0.05 * float(scene.domain.spacing)   # stable: w1 stays finite
+        self.stable = cfg.stable
+        self.r_floor = R_FLOOR * float(scene.domain.spacing)
         n = max(1, self.count)
         self.pos = runtime.vector(3, float, n)
         self.vel = runtime.vector(3, float, n)
@@ -41,7 +44,7 @@ class Air:
         self.alpha = runtime.field(float, ())
         fill(self.alpha, scene.air.repulsion)
         # Optional viscosity (not in the seed): pairwise, so it conserves momentum exactly.
-        self.viscous = scene.air.viscosity > 0
+        self.viscous = cfg.viscous
         self.nu = float(scene.air.viscosity)
         self.sigma = np.pi * self.re ** 3 / (3.0 * float(scene.domain.spacing) ** 3)  # mean sum w2
         if self.count:
@@ -52,11 +55,8 @@ class Air:
         # The repulsion meets each pair once (Newton's third law), from every particle, fixed ones
         # too; what a pair gives the other particle is summed per chunk of owners (each chunk run
         # serially on the CPU: no float atomics, a fixed order), or with atomics on a GPU.
-        self.atomic = Air.force_atomic or not runtime.on_cpu()
-        self.chunks = 1 if (self.atomic or self.serial_pairs) else runtime.chunks()
-        self.chunk_len = -(-n // self.chunks)
-        self.du_c = runtime.vector(3, float, (self.chunks, max(1, self.n_free)))
-        self.serial_reduce = runtime.serial(self.n_free * self.chunks)
+        self.atomic = Air.force_atomic or cfg.atomic
+        self.shares = ChunkSums(3, self.count, self.n_free, cfg.chunks, self.atomic, self.serial_pairs)
         # The snow's neighbours, at r^{n+1}: cells of the snow's reach give ~27 candidates, not ~216.
         self.fine = Grid(self.pos, self.count, self.size, cell_min, periodic)
 
@@ -71,22 +71,10 @@ class Air:
                 self.vel[i][a] = 0.0
         return p
 
-    # Each phase is a ti.func, run either fused into Simulation's one kernel per substep, or
-    # alone by its kernel (profiling, tools).
-    @ti.kernel
-    def forcing(self, t: float, dt: float):
-        self._forcing(t, dt)
-
-    @ti.kernel
-    def repulsion(self, dt: float):
-        self._repulsion(dt)
-
-    @ti.kernel
-    def correct(self, dt: float):
-        self._correct(dt)
-
+    # The phases: ti.funcs of (t, dt, sub, step), listed in order in step.PHASES, which runs them
+    # fused into one kernel per substep or, profiling, one kernel each.
     @ti.func
-    def _forcing(self, t, dt):
+    def forcing(self, t, dt, sub, step):
         """(2.6) u* = u + f dt and (2.7) r* = r + u* dt, f = wind + the carried reaction."""
         ti.loop_config(serialize=self.serial)
         for i in range(self.n_free):
@@ -109,45 +97,26 @@ class Air:
                 f += self.nu / self.sigma * (self.vel[j] - self.vel[i]) * w2(r, self.re)
             acc += f
             if j < self.n_free:
-                self._add(i // self.chunk_len, j, -f)
+                self.shares.add(i, j, -f)             # Newton's third law: -f on j
 
     @ti.func
-    def _add(self, c, j, v):
-        if ti.static(self.atomic):
-            ti.atomic_add(self.du_c[0, j], v)
-        else:                                   # only chunk c's serial run writes here
-            self.du_c[c, j] = self.du_c[c, j] + v
-
-    @ti.func
-    def _owner(self, a):
+    def owner(self, a, sub, dt):
+        """Every pair of particle a with a partner later in the half stencil."""
         acc = ti.Vector([0.0, 0.0, 0.0])
         self.grid.for_each_pair_once(a, self.pos[a], self.re, self.repulsion_pair, acc)
         if a < self.n_free:
-            self._add(a // self.chunk_len, a, acc)
+            self.shares.add(a, a, acc)
 
     @ti.func
-    def _repulsion(self, dt):
+    def repulsion(self, t, dt, sub, step):
         """(2.8) u-hat_i = dt * sum_j -alpha (r*_j - r*_i) w1(|r*_j - r*_i|)."""
-        if ti.static(self.chunks > 1):
-            for v in range(self.chunks * runtime.CPU_BLOCK):   # chunk c runs at iteration c * 512
-                if v % runtime.CPU_BLOCK == 0:
-                    c = v // runtime.CPU_BLOCK
-                    for a in range(c * self.chunk_len, ti.min((c + 1) * self.chunk_len, self.count)):
-                        self._owner(a)
-        else:
-            ti.loop_config(serialize=self.serial_pairs)
-            for a in range(self.count):
-                self._owner(a)
-        ti.loop_config(serialize=self.serial_reduce)
+        self.shares.run(self.count, self.owner, sub, dt)
+        ti.loop_config(serialize=self.shares.serial_take)
         for i in range(self.n_free):
-            s = ti.Vector([0.0, 0.0, 0.0])
-            for c in range(self.chunks):
-                s += self.du_c[c, i]
-                self.du_c[c, i] = ti.Vector([0.0, 0.0, 0.0])
-            self.du[i] = dt * s
+            self.du[i] = dt * self.shares.take(i)
 
     @ti.func
-    def _correct(self, dt):
+    def correct(self, t, dt, sub, step):
         """(2.9) u = u* + u-hat and (2.10) r = r* + u-hat dt."""
         ti.loop_config(serialize=self.serial)
         for i in range(self.n_free):

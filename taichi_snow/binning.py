@@ -85,6 +85,11 @@ class Grid:
         self._build()
 
     @ti.func
+    def rebuild(self, t, dt, sub, step):
+        """_build as a phase of the step (step.PHASES)."""
+        self._build()
+
+    @ti.func
     def _build(self):
         ti.loop_config(serialize=self.serial)
         for c in range(self.n_cells):

@@ -13,7 +13,8 @@ from .runtime import fill
 
 @ti.data_oriented
 class Movers:
-    def __init__(self, movers, layout, first: int, size, periodic):
+    def __init__(self, movers, layout, first: int, size, periodic, pos, vel):
+        self.pos, self.vel = pos, vel            # the air's fields; movers are its last particles
         self.first = first                      # index of the first mover particle in the air arrays
         self.count = len(layout.air_pos) - first
         self.size, self.periodic = tuple(size), tuple(periodic)
@@ -70,18 +71,15 @@ class Movers:
                 acc += L
         return p, v
 
-    @ti.kernel
-    def place(self, pos: ti.template(), vel: ti.template(), t: float):
-        self._place(pos, vel, t)
-
     @ti.func
-    def _place(self, pos: ti.template(), vel: ti.template(), t):
+    def place(self, t, dt, sub, step):
+        """The phase: every mover particle at its path point for the end of the substep, t + dt."""
         ti.loop_config(serialize=self.serial)
         for q in range(self.count):
-            p, v = self.path_at(self.who[q], t)
+            p, v = self.path_at(self.who[q], t + dt)
             p += self.offset[q]
             for a in ti.static(range(3)):
                 if ti.static(self.periodic[a]):
                     p[a] = wrap(p[a], self.size[a])
-            pos[self.first + q] = p
-            vel[self.first + q] = v
+            self.pos[self.first + q] = p
+            self.vel[self.first + q] = v

@@ -1,4 +1,5 @@
-"""Taichi initialisation, done once per process and redone only when the arch or precision changes."""
+"""Taichi initialisation, done once per process and redone only when the arch, precision or
+CPU thread count changes."""
 import contextlib
 import os
 import sys
@@ -10,25 +11,32 @@ import taichi as ti
 ARCHS = {"cpu": ti.cpu, "gpu": ti.gpu, "cuda": ti.cuda, "vulkan": ti.vulkan, "metal": ti.metal}
 PRECISIONS = {"f32": ti.f32, "f64": ti.f64}
 
-_current = None  # (arch, precision) of the live Taichi runtime
+_current = None  # (arch, precision, threads) of the live Taichi runtime
 
 
-def ensure(arch: str = "cpu", precision: str = "f32") -> None:
+def ensure(arch: str = "cpu", precision: str = "f32", threads=None) -> None:
     """Initialise Taichi for `arch` and `precision` unless it already is.
 
-    Re-initialising invalidates every field made before, so a process that switches
-    arch or precision must not use Simulations built under the old runtime.
+    threads: the CPU thread pool's size (ti.init's cpu_max_num_threads); None keeps the live
+    runtime's (at the first init, Taichi's default: every core). Results do not depend on it.
+    Re-initialising invalidates every field made before, so a process that switches arch,
+    precision or threads must not use Simulations built under the old runtime.
     """
     global _current
     if arch not in ARCHS:
         raise ValueError(f"unknown arch {arch!r}; choose from {', '.join(ARCHS)}")
     if precision not in PRECISIONS:
         raise ValueError(f"unknown precision {precision!r}; choose f32 or f64")
-    key = (arch, precision)
+    if threads is not None and (int(threads) != threads or threads < 1):
+        raise ValueError(f"threads must be a whole number >= 1, not {threads!r}")
+    if threads is None and _current is not None:
+        threads = _current[2]
+    key = (arch, precision, None if threads is None else int(threads))
     if _current == key:
         return
     if _current is not None:
         ti.reset()
+    extra = {} if threads is None else {"cpu_max_num_threads": int(threads)}
     with contextlib.redirect_stdout(sys.stderr):  # ti.init prints the arch on stdout
         ti.init(
             arch=ARCHS[arch],
@@ -36,8 +44,14 @@ def ensure(arch: str = "cpu", precision: str = "f32") -> None:
             offline_cache=True,
             debug=os.environ.get("TAICHI_SNOW_DEBUG") == "1",
             log_level=ti.WARN,
+            **extra,
         )
     _current = key
+
+
+def threads():
+    """The CPU thread pool's size of the live runtime (Taichi's default where never set)."""
+    return ti.lang.impl.current_cfg().cpu_max_num_threads
 
 
 # A kernel with one parallel loop over 1352 items costs ~80 us a call on the 2-core development
@@ -56,14 +70,9 @@ def serial(items: int, ns_per_item: float = 10.0) -> bool:
 
 
 # Taichi's CPU range-for hands a thread blocks of >= 512 iterations (loop_config's block_dim is not
-# used there), so a loop meant to run `chunks` serial runs in parallel puts run c at iteration c * 512.
+# used there), so a loop meant to run `chunks` serial runs in parallel puts run c at iteration c * 512
+# (accumulate.ChunkSums; the number of runs is config.CHUNKS, fixed for every machine).
 CPU_BLOCK = 512
-
-
-def chunks() -> int:
-    """How many runs of work a CPU loop is cut into where each run must be serial: enough to
-    keep every core busy, and fixed for a machine, so that results are the same run to run."""
-    return min(64, max(4, 4 * (os.cpu_count() or 1)))
 
 
 def current_arch_name() -> str:

@@ -1,25 +1,31 @@
-"""One simulation: builds the particles of a Scene and runs the seed's time step (MODEL.md 2.5).
+"""One simulation: builds the particles of a Scene and runs the seed's time step (docs/model.md 2.5).
 
-Python only orchestrates here; every equation is computed in the kernels of air.py,
-snow.py, wind.py and movers.py.
+Python only orchestrates here; every equation is computed in the kernels of air.py, snow.py,
+wind.py and movers.py, run in the order of step.PHASES.
 """
+import json
 import time
 
 import numpy as np
 import taichi as ti
 
-from . import lattice, runtime
+from . import config, lattice, runtime
 from .air import Air
 from .lattice import PUBLIC_KIND
 from .runtime import fill
 from .movers import Movers
-from .snow import SORT_EVERY, Snow, drag_coefficient
-from .watchdog import Watchdog
+from .snow import SORT_EVERY, Snow
+from .step import Step, phases
+from .watchdog import READ_EVERY, Watchdog
 from .wind import Wind
 
 
-CFL = 0.2             # stable: the largest displacement in a substep, in spacings (0.5 x 0.4)
+CFL = 0.2              # stable: the largest displacement in a substep, in spacings (0.5 x 0.4)
 MAX_SUBSTEPS = 4096
+NEIGHBOURS = 26        # stable: lattice neighbours within the repulsion's reach, for omega^2 ~ alpha x 26
+STIFFNESS_LIMIT = 0.5  # stable: omega h (and nu h) kept under this, h the substep
+MIN_COLLISION = 1e-3   # stable: the collision distance floor, in spacings, for the no-tunnelling limit
+CHECKPOINT_VERSION = 1
 
 
 def _by_index(field, order):
@@ -29,44 +35,104 @@ def _by_index(field, order):
     return out
 
 
+def _plain(v):
+    """A scene value as JSON-ready data (the fallback of _scene_dict)."""
+    import dataclasses
+    if dataclasses.is_dataclass(v):
+        out = {}
+        for f in dataclasses.fields(v):
+            x = getattr(v, f.name)
+            if f.name == "source" or x is None:
+                continue
+            if f.name == "fraction" and getattr(v, "type", None) == "local":
+                continue                                # only global winds take a fraction
+            if f.name == "region":                      # a local wind's box or sphere
+                out["box" if hasattr(x, "max") else "sphere"] = _plain(x)
+            else:
+                out[f.name] = _plain(x)
+        return out
+    if isinstance(v, np.ndarray):
+        return v.tolist()
+    if isinstance(v, (list, tuple)):
+        return [_plain(x) for x in v]
+    if isinstance(v, np.generic):
+        return v.item()
+    return v
+
+
+def _scene_dict(scene) -> dict:
+    """The scene as a plain mapping that Scene.from_dict reads back: Scene.to_dict where the
+    scene package has it, else the dataclasses' fields; checked to round-trip either way."""
+    from .scene import Scene
+    d = scene.to_dict() if hasattr(scene, "to_dict") else _plain(scene)
+    if Scene.from_dict(json.loads(json.dumps(d)), source=scene.source) != scene:
+        raise ValueError(f"scene {scene.name!r} does not round-trip through a checkpoint")
+    return d
+
+
+def _resolve(scene):
+    """The scene with its `quality` preset applied (presets.resolve: pure, no Taichi)."""
+    from . import presets
+    if hasattr(presets, "resolve"):
+        return presets.resolve(scene)
+    return presets.apply(scene, scene.quality)
+
+
 @ti.data_oriented
 class Simulation:
-    def __init__(self, scene, arch: str = "cpu", precision: str = "f32", seed=None, watchdog_every: int = 1):
+    """One scene's particles and its time step, on one Taichi backend.
+
+    Build it from a Scene (`Simulation(scene, arch, precision, seed)`), advance it with
+    `step(n)`, read it with `snapshot()` and `stats()`, save and load it with `save(path)` and
+    `Simulation.load(path)`, and free its fields with `close()` (or use it as a context manager).
+
+    Each step is `substeps_for_step()` substeps (fixed for `paper`, adaptive for `stable`); each
+    substep runs the phase table of step.py, fused into one kernel (or one kernel per phase when
+    `profile` is a dict). The watchdog's flag is read every `watchdog_every` steps and at the end
+    of each step() call; a divergence raises SimulationDiverged naming the first failing step.
+
+    Live settings (the window's sliders) are `dt`, `substeps`, `air.alpha`, `snow.b`,
+    `snow.alpha_b` and `set_wind(strength, turn)`; stats() reports what was actually simulated.
+    """
+
+    def __init__(self, scene, arch: str = "cpu", precision: str = "f32", seed=None,
+                 watchdog_every: int = READ_EVERY):
         if seed is not None:
             scene = scene.replace(seed=int(seed))
         if scene.quality is not None:
-            from .presets import apply
-            scene = apply(scene, scene.quality)
+            scene = _resolve(scene)
         self.scene = scene
         self.arch_requested = arch
         runtime.ensure(arch, precision)
         self.arch = runtime.current_arch_name()
         self.precision = precision
         self.layout = lattice.build(scene)
-        self.periodic = lattice.periodic_axes(scene)
+        self.config = config.build(scene, self.layout, on_cpu=runtime.on_cpu())
+        cfg = self.config
+        self.periodic = cfg.periodic
+        self.stable = cfg.stable
         self.dt = float(scene.time.dt)
         self.substeps = int(scene.time.substeps)
         size = scene.domain.size
-        self.features = lattice.features(scene, self.layout)
-        has_air = scene.air.model == "particles" and len(self.layout.air_pos) > 0
+        self.features = lattice.features(scene, self.layout)     # a report; the step reads config
         with runtime.arena() as self._arena:   # one SNode tree, freed by close()
-            self.wind = Wind(scene.wind, exact=scene.time.integrator == "stable") if has_air else None
+            self.wind = Wind(scene.wind, exact=cfg.stable) if cfg.has_air else None
             snow_query = max(scene.snow.reach * scene.domain.spacing, scene.snow.collision_distance)
-            self.air = Air(scene, self.layout, self.wind, snow_query, self.periodic) if has_air else None
-            first_mover = int(np.searchsorted(self.layout.air_kind, lattice.MOVER)) if has_air else 0
-            self.movers = (Movers(scene.movers, self.layout, first_mover, size, self.periodic)
-                           if has_air and scene.movers else None)
-            self.snow = Snow(scene, self.layout, self.air, self.periodic, self.features)
+            self.air = Air(scene, self.layout, self.wind, snow_query, cfg) if cfg.has_air else None
+            first_mover = int(np.searchsorted(self.layout.air_kind, lattice.MOVER)) if cfg.has_air else 0
+            self.movers = (Movers(scene.movers, self.layout, first_mover, size, cfg.periodic,
+                                  self.air.pos, self.air.vel) if cfg.has_movers else None)
+            self.snow = Snow(scene, self.layout, self.air, cfg)
             self.watchdog_every = int(watchdog_every)
             self.watchdog = Watchdog(self) if self.watchdog_every > 0 else None
-        self.stable = scene.time.integrator == "stable"
-        self._has_air, self._has_movers = self.air is not None, self.movers is not None
-        self._has_snow = self.snow.count > 0
+        self.phases = phases(self)
+        self._step = Step(self.phases)
         self.steps_done = 0
-        self.t = 0.0
+        self.t = 0.0                         # simulated time, the sum of every substep's length
         self.substeps_taken = 0              # over all steps (the stable integrator adapts them)
+        self.wind_strength, self.wind_turn = 1.0, 0.0
         self._wall = []       # seconds per step() call, with the step count
-        self.profile = None   # set to {} to collect seconds per phase
+        self.profile = None   # set to {} to collect seconds per phase cost
 
     def close(self):
         """Free this simulation's fields (a process can hold only so many); it is unusable after."""
@@ -79,70 +145,36 @@ class Simulation:
         self.close()
 
     # -- the time step ------------------------------------------------------------------------
-    def _start_marks(self):
-        ti.sync()
-        self._last_mark = time.perf_counter()
-
-    def _mark(self, phase):
-        """Charge the time since the last mark (or _start_marks) to phase, in self.profile."""
-        ti.sync()
-        now = time.perf_counter()
-        self.profile[phase] = self.profile.get(phase, 0.0) + now - self._last_mark
-        self._last_mark = now
-
-    @ti.kernel
-    def _fused_substep(self, t: float, dt: float, step: int):
-        """One substep in one launch: the phases of _profiled_substep, in the same order."""
-        if ti.static(self._has_air):
-            self.air._forcing(t, dt)
-            if ti.static(self._has_movers):
-                self.movers._place(self.air.pos, self.air.vel, t + dt)
-            self.air.grid._build()
-            self.air._repulsion(dt)
-            self.air._correct(dt)
-            if ti.static(self._has_snow):
-                self.air.fine._build()
-        if ti.static(self._has_snow):
-            self.snow._advance(step, dt)
-            if ti.static(self.snow.sums_reaction):
-                self.snow._reaction(dt)
-
-    def _substep(self, dt):
+    def _substep(self, dt, sub):
+        """One substep of length dt; sub counts the substeps before it in this step."""
+        args = (self.t, dt, self.substeps_taken + sub, self.steps_done + 1)
         if self.profile is None:
-            self._fused_substep(self.t, dt, self.substeps_taken + self._sub)
-            self.t += dt
+            self._step.fused(*args)
         else:
-            self._profiled_substep(dt)
-
-    def _profiled_substep(self, dt):
-        """The phases launched one by one, with the time of each charged to self.profile."""
-        air, snow = self.air, self.snow
-        self._start_marks()
-        if air is not None:
-            air.forcing(self.t, dt)                     # 1. (2.6), (2.7)
-            if self.movers is not None:
-                self.movers.place(air.pos, air.vel, self.t + dt)
-            self._mark("air")
-            air.grid.build()                             # 2. (2.8)-(2.10) on r*
-            self._mark("binning")
-            air.repulsion(dt)
-            air.correct(dt)
-            self._mark("air")
-            if snow.count:
-                air.fine.build()                         # bins of r^{n+1} for the snow
-                self._mark("binning")
-        if snow.count:
-            snow.advance(self.substeps_taken + self._sub, dt)   # 3. (2.11), (2.12), sums of (2.13)
-            self._mark("snow")
-            if snow.sums_reaction:
-                snow.reaction(dt)                        # 4. (2.13), applied in the next step
-                self._mark("reaction")
+            self._profiled_substep(args)
         self.t += dt
+
+    def _profiled_substep(self, args):
+        """The phases launched one by one, each one's time charged to its cost in self.profile."""
+        ti.sync()
+        last = time.perf_counter()
+        for k, p in enumerate(self.phases):
+            self._step.phase(k, *args)
+            ti.sync()
+            now = time.perf_counter()
+            self.profile[p.cost] = self.profile.get(p.cost, 0.0) + now - last
+            last = now
+
+    def run_phase(self, name, dt=None):
+        """Launch one phase alone, outside the step (bench: the repulsion's cost)."""
+        self._step.phase(self._step.index[name], self.t, self.dt if dt is None else dt,
+                         self.substeps_taken, self.steps_done + 1)
 
     def substeps_for_step(self) -> int:
         """`substeps`, or for the stable integrator as many as its limits ask (MAX_SUBSTEPS at most):
-        CFL, the largest displacement in a substep under CFL x spacing; and the repulsion's
-        stiffness, omega h under 1/2 with omega^2 ~ alpha x 26 neighbours."""
+        CFL, the largest displacement in a substep under CFL x spacing; no mover moving more than
+        the collision distance in a substep; and the repulsion's stiffness, omega h under
+        STIFFNESS_LIMIT with omega^2 ~ alpha x NEIGHBOURS (and nu h under it)."""
         n = self.substeps
         if not self.stable:
             return n
@@ -152,34 +184,41 @@ class Simulation:
         n = max(n, int(np.ceil(self.dt * vmax / (CFL * s))))
         if self.movers is not None:   # no tunnelling: a mover moves at most the collision distance
             vm = max(m.speed for m in self.scene.movers)
-            n = max(n, int(np.ceil(self.dt * vm / max(self.scene.snow.collision_distance, 1e-3 * s))))
+            n = max(n, int(np.ceil(self.dt * vm / max(self.scene.snow.collision_distance, MIN_COLLISION * s))))
         if self.air is not None:
-            omega = np.sqrt(max(float(self.air.alpha[None]), 0.0) * 26.0)
-            n = max(n, int(np.ceil(self.dt * omega / 0.5)), int(np.ceil(self.dt * self.scene.air.viscosity / 0.5)))
+            omega = np.sqrt(max(float(self.air.alpha[None]), 0.0) * NEIGHBOURS)
+            n = max(n, int(np.ceil(self.dt * omega / STIFFNESS_LIMIT)),
+                    int(np.ceil(self.dt * self.scene.air.viscosity / STIFFNESS_LIMIT)))
         if not np.isfinite(n):
             return MAX_SUBSTEPS
         return int(min(n, MAX_SUBSTEPS))
 
     def step(self, n: int = 1):
-        """Advance n steps of dt, each split into substeps (fixed, or adaptive when stable)."""
+        """Advance n steps of dt, each split into substeps (fixed, or adaptive when stable).
+
+        The flakes are counting-sorted by cell every SORT_EVERY steps. The watchdog's flag is read
+        every `watchdog_every` steps and after the last step."""
         t0 = time.perf_counter()
-        for _ in range(int(n)):
+        n = int(n)
+        for k in range(n):
             if self.steps_done % SORT_EVERY == 0:
                 if self.profile is not None:
-                    self._start_marks()
+                    ti.sync()
+                    t_sort = time.perf_counter()
                 self.snow.sort()                         # flakes in cell order, for locality
                 if self.profile is not None:
-                    self._mark("sort")
-            k = self.substeps_for_step()
-            h = self.dt / k
-            for self._sub in range(k):
-                self._substep(h)
-            self.substeps_taken += k
+                    ti.sync()
+                    self.profile["sort"] = self.profile.get("sort", 0.0) + time.perf_counter() - t_sort
+            subs = self.substeps_for_step()
+            h = self.dt / subs
+            for sub in range(subs):
+                self._substep(h, sub)
+            self.substeps_taken += subs
             self.steps_done += 1
-            if self.watchdog is not None and self.steps_done % self.watchdog_every == 0:
-                self.watchdog.check()
+            if self.watchdog is not None and (self.steps_done % self.watchdog_every == 0 or k == n - 1):
+                self.watchdog.poll()
         ti.sync()
-        self._wall.append((time.perf_counter() - t0, int(n)))
+        self._wall.append((time.perf_counter() - t0, n))
         return self
 
     def set_wind(self, strength: float = 1.0, turn_degrees: float = 0.0):
@@ -192,6 +231,69 @@ class Simulation:
         rot = np.array([[np.cos(a), 0, np.sin(a)], [0, 1, 0], [-np.sin(a), 0, np.cos(a)]])
         fill(w.vec, np.pad(base @ rot.T, ((0, w.vec.shape[0] - len(base)), (0, 0))))
         w.strength[None] = strength
+        self.wind_strength, self.wind_turn = float(strength), float(turn_degrees)
+        if self.watchdog is not None:
+            self.watchdog.update_bound()
+
+    # -- checkpoints --------------------------------------------------------------------------
+    def _fields(self):
+        """Every field whose value carries from one step to the next, by checkpoint name."""
+        out = {}
+        if self.air is not None:
+            out.update({"air.pos": self.air.pos, "air.vel": self.air.vel, "air.force": self.air.force,
+                        "air.alpha": self.air.alpha})
+        if self.wind is not None:
+            out.update({"wind.vec": self.wind.vec, "wind.strength": self.wind.strength})
+        out.update({"snow.pos": self.snow.pos, "snow.vel": self.snow.vel, "snow.id": self.snow.id,
+                    "snow.b": self.snow.b, "snow.alpha_b": self.snow.alpha_b, "snow.respawned": self.snow.respawned})
+        return out
+
+    def save(self, path):
+        """Write a checkpoint (.npz): the scene and everything a later step reads, in memory
+        order (the flakes' sort order included), so that `Simulation.load(path)` continues bit
+        for bit: positions, velocities, the carried reaction, t, the step and substep counters
+        (the respawns' random stream), the respawn counts, the wind's strength and vectors, and
+        the live dt, substeps, alpha, b and alpha_b."""
+        ti.sync()
+        data = {f"field:{k}": f.to_numpy() for k, f in self._fields().items()}
+        data.update({
+            "version": np.int64(CHECKPOINT_VERSION),
+            "scene": np.array(json.dumps(_scene_dict(self.scene))),
+            "scene_source": np.array(str(self.scene.source)),
+            "precision": np.array(self.precision),
+            "t": np.float64(self.t), "dt": np.float64(self.dt),
+            "steps_done": np.int64(self.steps_done), "substeps_taken": np.int64(self.substeps_taken),
+            "substeps": np.int64(self.substeps),
+            "wind_strength": np.float64(self.wind_strength), "wind_turn": np.float64(self.wind_turn),
+        })
+        with open(path, "wb") as f:           # np.savez would add .npz to a name without it
+            np.savez(f, **data)
+
+    @classmethod
+    def load(cls, path, arch: str = "cpu", precision=None, **kwargs):
+        """A Simulation continuing the checkpoint at `path` (see save); precision defaults to
+        the saved one, and a different one continues from the saved state, rounded."""
+        from .scene import Scene
+        with np.load(path, allow_pickle=False) as z:
+            data = {k: z[k] for k in z.files}
+        if int(data.get("version", -1)) != CHECKPOINT_VERSION:
+            raise ValueError(f"{path}: not a taichi-snow checkpoint (version {CHECKPOINT_VERSION})")
+        scene = Scene.from_dict(json.loads(str(data["scene"])), source=str(data["scene_source"]))
+        sim = cls(scene, arch=arch, precision=precision or str(data["precision"]), **kwargs)
+        fields = sim._fields()
+        for key, value in data.items():
+            if key.startswith("field:"):
+                name = key[len("field:"):]
+                if name not in fields:
+                    raise ValueError(f"{path}: {name} does not belong to this scene")
+                fill(fields[name], value)
+        sim.t, sim.dt = float(data["t"]), float(data["dt"])
+        sim.steps_done, sim.substeps_taken = int(data["steps_done"]), int(data["substeps_taken"])
+        sim.substeps = int(data["substeps"])
+        sim.wind_strength, sim.wind_turn = float(data["wind_strength"]), float(data["wind_turn"])
+        if sim.watchdog is not None:
+            sim.watchdog.update_bound()
+        return sim
 
     # -- reading the state --------------------------------------------------------------------
     def snapshot(self) -> dict:
@@ -245,7 +347,7 @@ class Simulation:
         return {
             "scene": self.scene.name,
             "steps": self.steps_done,
-            "sim_time_s": self.steps_done * self.dt,
+            "sim_time_s": self.t,                    # the substeps' lengths summed, dt changes and all
             "dt": self.dt,
             "substeps": self.substeps,
             "integrator": self.scene.time.integrator,
@@ -257,7 +359,7 @@ class Simulation:
             "snow_respawned_ground": ground,
             "snow_respawned_collision": collision,
             "air_max_speed": float(np.max(speeds)),
-            "drag_b": float(drag_coefficient(self.scene)),
+            "drag_b": float(self.snow.b[None]),       # the live b (the scene's, unless changed)
             "features": list(self.features),
             "finite": finite,
             "wall_ms_per_step": self.wall_ms_per_step(),

@@ -12,6 +12,7 @@ import taichi as ti
 
 from . import runtime
 
+from .accumulate import ChunkSums
 from .binning import Grid, wrap
 from .lattice import BUILDING, MOVER, WALL
 from .rng import uniform3
@@ -21,6 +22,8 @@ from .weights import w2
 GRAVITY = 9.81
 SORT_EVERY = 16     # steps between counting sorts of the flakes (see bench/speed.md)
 DRAG_NS = 150       # per flake and step, ~27 air candidates (for choosing serial loops)
+EXP_SERIES = 1e-6   # stable: below this k dt, (1 - exp(-k dt)) / k is taken as dt (its limit)
+TINY_WEIGHT = 1e-30  # stable: a flake with no air in reach divides by this, not by 0
 
 
 def still_air_sigma(scene) -> float:
@@ -41,7 +44,8 @@ def drag_coefficient(scene) -> float:
 class Snow:
     force_atomic = False      # tests: run the GPU's atomic reaction sums on the CPU
 
-    def __init__(self, scene, layout, air, periodic, features):
+    def __init__(self, scene, layout, air, cfg):
+        periodic = cfg.periodic
         self.count = scene.snow.count
         self.air = air                                  # None for the conventional foil
         self.has_air = air is not None
@@ -54,9 +58,9 @@ class Snow:
         self.sigma = still_air_sigma(scene)
         self.jitter = float(scene.air.jitter)
         self.boxes = [(b.box.min, b.box.max) for b in scene.buildings]
-        self.collides = "collision" in features
-        self.reacts = "reaction" in features
-        self.stable = scene.time.integrator == "stable"   # exact drag and reaction
+        self.collides = cfg.collides
+        self.reacts = cfg.reacts
+        self.stable = cfg.stable                        # exact drag and reaction
         self.serial = runtime.serial(self.count, DRAG_NS)
         n = max(1, self.count)
         self.pos = runtime.vector(3, float, n)
@@ -72,15 +76,17 @@ class Snow:
         # The reaction's sums, per chunk of flakes and free air particle: on the CPU each chunk is
         # one serial run over consecutive flakes, so no float atomics and a fixed summation order
         # (the chunks are added in order); on a GPU one chunk, summed with atomics.
-        self.atomic = Snow.force_atomic or not runtime.on_cpu()
-        self.chunks = 1 if (self.atomic or self.serial or not self.reacts) else runtime.chunks()
-        self.chunk_len = -(-max(1, self.count) // self.chunks)
-        self.rbuf = (runtime.vector(4, float, (self.chunks, air.n_free))
-                     if self.reacts and air.n_free > 0 else None)
-        self.sums_reaction = self.rbuf is not None
-        self.serial_reduce = runtime.serial(air.n_free * self.chunks if air is not None else 0)
+        self.atomic = Snow.force_atomic or cfg.atomic
+        self.sums_reaction = self.reacts and air.n_free > 0
+        self.sums = (ChunkSums(4, self.count, air.n_free, cfg.chunks, self.atomic, self.serial)
+                     if self.sums_reaction else None)
         self.b = runtime.field(float, ())
         self.alpha_b = runtime.field(float, ())
+        # b dt and alpha_b b dt, made once per substep before the loops that use them: fast_math
+        # lets the compiler regroup a product of loop invariants (b * w * dt as (b * dt) * w), and
+        # how it does depends on the kernel around it, so the fused and the profiled step would
+        # part in the last bit. A product read from a field has one grouping.
+        self.rate_dt = runtime.vector(2, float, ())
         self.respawned = runtime.field(ti.i32, 2)           # [ground, collision]
         self.spawn_lo = runtime.vector(3, float, ())
         self.spawn_hi = runtime.vector(3, float, ())
@@ -115,12 +121,7 @@ class Snow:
         if ti.static(self.sums_reaction):          # (2.13): this pair's pull on air particle j
             if j < self.air.n_free and w > 0.0:
                 v = self.vel[i]                     # u_i^n: the flake is written after its pairs
-                add = ti.Vector([w * v[0], w * v[1], w * v[2], w])
-                if ti.static(self.atomic):
-                    ti.atomic_add(self.rbuf[0, j], add)
-                else:                               # only this chunk's serial run writes here
-                    c = i // self.chunk_len
-                    self.rbuf[c, j] = self.rbuf[c, j] + add
+                self.sums.add(i, j, ti.Vector([w * v[0], w * v[1], w * v[2], w]))
 
     @ti.func
     def in_building(self, p):
@@ -131,52 +132,43 @@ class Snow:
                 hit = True
         return hit
 
-    @ti.kernel
-    def advance(self, step: int, dt: float):
-        self._advance(step, dt)
-
-    @ti.kernel
-    def reaction(self, dt: float):
-        self._reaction(dt)
-
+    # The phases: ti.funcs of (t, dt, sub, step), run by step.PHASES.
     @ti.func
-    def _advance(self, step, dt):
+    def advance(self, t, dt, sub, step):
         """(2.11) u += dt (sum_j -b (u - u_j) w2 + g), (2.12) r += u dt; then collide/respawn.
         With the reaction on, the same pairs also sum the snow's pull on the air (2.13)."""
-        vy0 = 0.0                               # a new flake starts at its still-air fall speed
-        if self.b[None] > 0:
-            vy0 = -GRAVITY / (self.b[None] * self.sigma)
-        if ti.static(self.chunks > 1):
-            for v in range(self.chunks * runtime.CPU_BLOCK):   # chunk c runs at iteration c * 512
-                if v % runtime.CPU_BLOCK == 0:
-                    c = v // runtime.CPU_BLOCK
-                    for i in range(c * self.chunk_len, ti.min((c + 1) * self.chunk_len, self.count)):
-                        self.flake(i, step, dt, vy0)
+        if ti.static(self.stable):
+            self.rate_dt[None] = ti.Vector([self.b[None] * dt, self.alpha_b[None] * self.b[None] * dt])
+        if ti.static(self.sums_reaction):
+            self.sums.run(self.count, self.flake, sub, dt)
         else:
             ti.loop_config(serialize=self.serial)
             for i in range(self.count):
-                self.flake(i, step, dt, vy0)
+                self.flake(i, sub, dt)
 
     @ti.func
-    def flake(self, i, step, dt, vy0):
+    def flake(self, i, sub, dt):
+        vy0 = 0.0                               # a new flake starts at its still-air fall speed
+        if self.b[None] > 0:
+            vy0 = -GRAVITY / (self.b[None] * self.sigma)
         g = ti.Vector([0.0, -GRAVITY, 0.0])
         p, u = self.pos[i], self.vel[i]
         acc = ti.Vector([0.0, 0.0, 0.0, 0.0, 0.0])
         if ti.static(self.has_air):
             self.air.fine.for_each_neighbor(i, p, self.query, self.drag_pair, acc)
         else:  # the conventional foil: drag against seeded random jitter, mean density
-            jit = (uniform3(self.id[i], step, 0, self.seed) * 2.0 - 1.0) * self.jitter
+            jit = (uniform3(self.id[i], sub, 0, self.seed) * 2.0 - 1.0) * self.jitter
             acc = ti.Vector([jit[0] * self.sigma, jit[1] * self.sigma, jit[2] * self.sigma, self.sigma, 0.0])
         su = ti.Vector([acc[0], acc[1], acc[2]])
         if ti.static(self.stable):
             # du/dt = -k (u - u_air) + g with k = b sum w2, integrated exactly over dt
             k = self.b[None] * acc[3]
-            x = k * dt
+            x = self.rate_dt[None][0] * acc[3]    # k dt
             e = -ti.math.exp(-x) + 1.0            # 1 - exp(-k dt)
             frac = dt                              # (1 - exp(-k dt)) / k, -> dt as k -> 0
-            if x > 1e-6:
+            if x > EXP_SERIES:
                 frac = e / k
-            u_air = su / ti.max(acc[3], 1e-30)
+            u_air = su / ti.max(acc[3], TINY_WEIGHT)
             u = u + (u_air - u) * e + g * frac
         else:
             u = u + dt * (-self.b[None] * (u * acc[3] - su) + g)
@@ -198,34 +190,31 @@ class Snow:
         if ground or hit:
             ti.atomic_add(self.respawned[1 - ti.cast(ground, ti.i32)], 1)
             lo, hi = self.spawn_lo[None], self.spawn_hi[None]
-            p = lo + uniform3(self.id[i], step, 1, self.seed) * (hi - lo)
+            p = lo + uniform3(self.id[i], sub, 1, self.seed) * (hi - lo)
             u = ti.Vector([0.0, vy0, 0.0])
         self.pos[i] = p
         self.vel[i] = u
 
     # -- the reaction (2.13): the chunks' sums, applied to each free air particle --------------
     @ti.func
-    def _reaction(self, dt):
+    def reaction(self, t, dt, sub, step):
         """f_j = sum_i -alpha_b b (u_j^{n+1} - u_i^n) w2(|r_i^n - r_j^{n+1}|), for the next step.
 
         The sums were made by `advance`; this adds the chunks in order and clears them. The
         stable integrator applies the same drag exactly: u_j relaxes toward the w2-weighted
         snow velocity at rate k = alpha_b b sum w2, so f dt = (u_snow - u_j)(1 - exp(-k dt)).
         """
-        ti.loop_config(serialize=self.serial_reduce)
+        ti.loop_config(serialize=self.sums.serial_take)
         for j in range(self.air.n_free):
-            acc = ti.Vector([0.0, 0.0, 0.0, 0.0])
-            for c in range(self.chunks):
-                acc += self.rbuf[c, j]
-                self.rbuf[c, j] = ti.Vector([0.0, 0.0, 0.0, 0.0])
+            acc = self.sums.take(j)
             su = ti.Vector([acc[0], acc[1], acc[2]])
             u = self.air.vel[j]
             k = self.alpha_b[None] * self.b[None]
             if ti.static(self.stable):
-                rate = k * acc[3]
                 f = ti.Vector([0.0, 0.0, 0.0])
                 if acc[3] > 0.0:
-                    f = (su / acc[3] - u) * (-ti.math.exp(-rate * dt) + 1.0) / dt
+                    e = -ti.math.exp(-self.rate_dt[None][1] * acc[3]) + 1.0   # 1 - exp(-k sum w2 dt)
+                    f = (su / acc[3] - u) * e / dt
                 self.air.force[j] = f
             else:
                 self.air.force[j] = -k * (u * acc[3] - su)

@@ -1,26 +1,84 @@
-"""The watchdog: positions and velocities finite, particles inside the domain.
+"""The watchdog: positions and velocities finite, particles inside the domain, speeds sane.
+
+It runs on the device as the last phase of every substep (step.PHASES) and only sets a flag
+there: the first failing step, and for it the lowest failing index of each kind of particle and
+quantity (atomic_min). The host reads the flag every READ_EVERY steps and at the end of each
+step() call, and raises SimulationDiverged naming that first failing step. A failure is so
+reported at most READ_EVERY - 1 steps after the step that failed (the state reported with it,
+such as a position outside the domain, is the state when the flag was read).
 
 The finiteness test reads the float's exponent bits, so fast_math cannot fold it away
 (x != x is folded to False under fast_math).
+
+A speed above the scene's bound (speed_bound) is a divergence too: a state that has blown up but
+stayed finite (the paper integrator at dt = 2 s runs at 1000 m/s and more) is not a result.
 """
+import math
+
 import numpy as np
 import taichi as ti
 
 from . import runtime
 
-QUANTITIES = ("position", "velocity", "position outside the domain")
-_NONE = 2 ** 31 - 1
+QUANTITIES = ("position", "velocity", "position outside the domain", "speed")
+NONE = 2 ** 31 - 1        # "no failure yet", for the atomic_min records
+READ_EVERY = 16           # steps between host reads of the flag (and at the end of every step() call)
+DOMAIN_SLACK = 1e-3       # m: a particle this far outside the box still counts as inside (rounding)
+SPEED_FACTOR = 10.0       # the speed bound is this times the scene's largest speed scale ...
+SPEED_FLOOR = 100.0       # m/s ... and at least this (bench stability's "diverged" line)
+GRAVITY = 9.81
+KINDS = ("free air", "fixed air", "building", "mover", "wall")   # by lattice kind
 
 
 class SimulationDiverged(RuntimeError):
-    """A particle's state became non-finite or left the domain."""
+    """A particle's state became non-finite, left the domain, or moved absurdly fast."""
 
     def __init__(self, step, kind, index, quantity, value=None):
         self.step, self.kind, self.index, self.quantity, self.value = step, kind, index, quantity, value
-        super().__init__(f"simulation diverged at step {step}: {kind} particle {index} has a non-finite "
-                         f"{quantity}" if "outside" not in quantity else
-                         f"simulation diverged at step {step}: {kind} particle {index} is outside the domain"
-                         + (f" ({value})" if value is not None else ""))
+        head = f"simulation diverged at step {step}: {kind} particle {index}"
+        if quantity == "speed":
+            msg = f"{head} moved faster than the scene's speed bound" + (f" ({value})" if value is not None else "")
+        elif "outside" in quantity:
+            msg = f"{head} is outside the domain" + (f" ({value})" if value is not None else "")
+        else:
+            msg = f"{head} has a non-finite {quantity}"
+        super().__init__(msg)
+
+
+NEIGHBOURS = 26           # lattice neighbours within the repulsion's reach
+
+
+def speed_scales(scene, strength: float = 1.0, alpha=None, b=None) -> dict:
+    """The speeds a scene sets, in m/s: each wind's velocity (or force x relax, with its gust,
+    times `strength`), each mover's speed, the snow's fall speed (g / (b sigma); with no drag,
+    free fall from the top), and the air's wave speed, omega x spacing with omega^2 = alpha x
+    NEIGHBOURS (the repulsion's spring). alpha and b: live values, else the scene's."""
+    from .snow import drag_coefficient, still_air_sigma
+    out = {}
+    for k, w in enumerate(scene.wind):
+        v = w.velocity if w.velocity is not None else np.asarray(w.force) * w.relax
+        amp = 1.0 + (abs(w.gust.amplitude) if w.gust is not None else 0.0)
+        out[f"wind[{k}]"] = float(np.linalg.norm(v)) * amp * abs(float(strength))
+    for k, m in enumerate(scene.movers):
+        out[f"movers[{k}]"] = float(m.speed)
+    b = drag_coefficient(scene) if b is None else float(b)
+    height = float(scene.domain.size[1])
+    out["fall"] = GRAVITY / (b * still_air_sigma(scene)) if b > 0 else math.sqrt(2.0 * GRAVITY * height)
+    if scene.air.model == "particles":
+        alpha = scene.air.repulsion if alpha is None else float(alpha)
+        out["air waves"] = math.sqrt(max(alpha, 0.0) * NEIGHBOURS) * float(scene.domain.spacing)
+    return out
+
+
+def speed_bound(scene, strength: float = 1.0, alpha=None, b=None) -> float:
+    """`watchdog.max_speed` if the scene sets it, else SPEED_FACTOR x the largest of
+    speed_scales, and at least SPEED_FLOOR. Seed scene (building.yaml): 10 x 28.8 m/s, the air's
+    wave speed at alpha 2 over 4 m spacing = 288 m/s."""
+    cfg = getattr(scene, "watchdog", None)
+    if cfg is not None and getattr(cfg, "max_speed", None) is not None:
+        return float(cfg.max_speed)
+    top = max(speed_scales(scene, strength, alpha, b).values(), default=0.0)
+    return max(SPEED_FLOOR, SPEED_FACTOR * top)
 
 
 @ti.func
@@ -40,62 +98,95 @@ def finite(x):
 class Watchdog:
     def __init__(self, sim):
         self.sim = sim
-        self.size = tuple(float(s) + 1e-3 for s in sim.scene.domain.size)
-        self.first = runtime.field(ti.i32, (2, 3))   # [air|snow, quantity] -> lowest bad index
+        self.size = tuple(float(s) + DOMAIN_SLACK for s in sim.scene.domain.size)
+        self.failed_step = runtime.field(ti.i32, ())    # the first failing step, NONE if none
+        self.first = runtime.field(ti.i32, (2, len(QUANTITIES)))   # [air|snow, quantity] -> lowest index
+        self.max_speed = runtime.field(float, ())       # the speed bound, m/s
         self.n_air = sim.air.count if sim.air is not None else 0
+        self.n_free = sim.air.n_free if sim.air is not None else 0
         self.air = sim.air
         self.serial = runtime.serial(self.n_air + sim.snow.count)
+        self.bound = speed_bound(sim.scene)
+        runtime.fill(self.failed_step, NONE)
+        runtime.fill(self.first, np.full((2, len(QUANTITIES)), NONE, np.int32))
+        runtime.fill(self.max_speed, self.bound)
+
+    def update_bound(self):
+        """The derived bound for the live wind strength, alpha and b (sliders change them)."""
+        sim = self.sim
+        alpha = float(sim.air.alpha[None]) if sim.air is not None else None
+        bound = speed_bound(sim.scene, sim.wind_strength, alpha, float(sim.snow.b[None]))
+        if bound != self.bound:
+            self.bound = bound
+            self.max_speed[None] = bound
 
     @ti.func
-    def scan(self, pos: ti.template(), vel: ti.template(), n, who):
+    def _scan(self, pos: ti.template(), vel: ti.template(), n, n_moving, who, step, flakes: ti.template()):
+        vmax2 = self.max_speed[None] ** 2
         ti.loop_config(serialize=self.serial)
         for i in range(n):
             p, v = pos[i], vel[i]
+            q = -1
             if not finite(p):
-                ti.atomic_min(self.first[who, 0], i)
+                q = 0
             elif not finite(v):
-                ti.atomic_min(self.first[who, 1], i)
+                q = 1
             else:
                 inside = True
                 for a in ti.static(range(3)):
-                    inside = inside and -1e-3 <= p[a] <= self.size[a]
+                    inside = inside and -DOMAIN_SLACK <= p[a] <= self.size[a]
                 if not inside:
-                    ti.atomic_min(self.first[who, 2], i)
+                    q = 2
+                elif i < n_moving and v.norm_sqr() > vmax2:
+                    q = 3
+            # steps only grow, and one launch is one step: so only the first failing step records
+            if q >= 0 and step <= self.failed_step[None]:
+                ti.atomic_min(self.failed_step[None], step)
+                index = i
+                if ti.static(flakes):                 # by original index: the slots move in sorts
+                    index = self.sim.snow.id[i]
+                ti.atomic_min(self.first[who, q], index)
+
+    @ti.func
+    def scan(self, t, dt, sub, step):
+        """The phase: flag step `step` if any particle is non-finite, outside, or too fast."""
+        if ti.static(self.n_air > 0):
+            self._scan(self.air.pos, self.air.vel, self.n_air, self.n_free, 0, step, False)
+        if ti.static(self.sim.snow.count > 0):
+            self._scan(self.sim.snow.pos, self.sim.snow.vel, self.sim.snow.count, self.sim.snow.count, 1, step, True)
 
     @ti.kernel
-    def check_kernel(self) -> ti.i32:
-        """Record the first bad particle of each kind and quantity; return whether there is one."""
-        ti.loop_config(serialize=True)
-        for w in range(2):
-            for q in range(3):
-                self.first[w, q] = _NONE
-        if ti.static(self.n_air > 0):
-            self.scan(self.air.pos, self.air.vel, self.n_air, 0)
-        self.scan(self.sim.snow.pos, self.sim.snow.vel, self.sim.snow.count, 1)
-        bad = 0
-        ti.loop_config(serialize=True)
-        for w in range(2):
-            for q in range(3):
-                if self.first[w, q] != _NONE:
-                    bad += 1
-        return bad
+    def _scan_now(self, step: ti.i32):
+        self.scan(0.0, 0.0, 0, step)
 
     def check(self):
-        """Raise SimulationDiverged naming the first bad particle, if any."""
-        if not self.check_kernel():      # one launch, one int back: cheap enough for every step
+        """Scan the state now (outside the step) and raise as poll() does."""
+        self._scan_now(max(1, self.sim.steps_done))
+        self.poll()
+
+    def poll(self):
+        """Raise SimulationDiverged for the first failing step, if the device flagged one."""
+        step = int(self.failed_step[None])      # one small read
+        if step == NONE:
+            self.update_bound()
             return
         first = self.first.to_numpy()
         for who, name in ((0, "air"), (1, "snow")):
-            for q in range(3):
-                i = int(first[who, q])
-                if i != _NONE:
-                    slot, kind = i, name
-                    if who == 1:
-                        i = int(self.sim.snow.id[slot])      # the flake's original index
-                    if who == 0:
-                        kind = ("free air", "fixed air", "building", "mover", "wall")[int(self.sim.layout.air_kind[i])]
-                    value = None
-                    if q == 2:
-                        field = self.air.pos if who == 0 else self.sim.snow.pos
-                        value = np.round(field[slot].to_numpy(), 3).tolist()
-                    raise SimulationDiverged(self.sim.steps_done, kind, i, QUANTITIES[q], value)
+            for q in range(len(QUANTITIES)):
+                index = int(first[who, q])
+                if index == NONE:
+                    continue
+                slot, kind = index, name
+                if who == 1:                                    # the flake's slot now
+                    slot = int(np.flatnonzero(self.sim.snow.order() == index)[0])
+                else:
+                    kind = KINDS[int(self.sim.layout.air_kind[index])]
+                field_p = self.air.pos if who == 0 else self.sim.snow.pos
+                field_v = self.air.vel if who == 0 else self.sim.snow.vel
+                value = None
+                if q == 2:
+                    value = np.round(field_p[slot].to_numpy(), 3).tolist()
+                elif q == 3:
+                    value = (f"{float(np.linalg.norm(field_v[slot].to_numpy())):.4g} m/s, "
+                             f"bound {self.bound:.4g} m/s")
+                raise SimulationDiverged(step, kind, index, QUANTITIES[q], value)

@@ -177,7 +177,7 @@ def test_features_are_only_what_the_scene_uses(scene_path):
     calm = Simulation(Scene.load(scene_path("calm")))
     for f in ("reaction", "buildings", "movers", "local_wind", "gusts", "walls"):
         assert f not in calm.features
-    assert calm.movers is None and calm.snow.rbuf is None   # not allocated
+    assert calm.movers is None and calm.snow.sums is None   # not allocated
     building = Simulation(Scene.load(scene_path("building")))
     assert {"buildings", "collision", "reaction", "global_wind"} <= set(building.features)
     assert building.movers is None
@@ -191,7 +191,7 @@ def test_reaction_sums_agree_between_cpu_chunks_and_gpu_atomics(scene_path, monk
     for atomic in (False, True):
         monkeypatch.setattr(Snow, "force_atomic", atomic)
         with Simulation(scene) as sim:
-            assert sim.snow.atomic == atomic and (sim.snow.chunks > 1) != atomic
+            assert sim.snow.atomic == atomic and (sim.snow.sums.chunks > 1) != atomic
             sim.step(3)
             forces.append(sim.snapshot()["air_force"])
     scale = np.abs(forces[0]).max()

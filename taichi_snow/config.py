@@ -1,0 +1,56 @@
+"""The step's configuration, decided once from a scene and its layout (no Taichi fields here).
+
+Every choice that compiles code in or out of the step (`ti.static`) reads this one frozen
+object: which integrator, which optional physics, which axes wrap, and how the per-chunk sums
+are made. `Simulation.features` is only a report of it (lattice.features).
+"""
+from dataclasses import dataclass
+
+import numpy as np
+
+from . import lattice
+
+# The per-chunk sums (accumulate.ChunkSums) cut their owners into this many runs, each run
+# serially in a fixed order and the runs added in order. It is fixed, not taken from the machine,
+# so that the order of every float sum, and with it every result, is the same on any machine and
+# any number of threads; 16 runs keep up to 16 cores busy.
+CHUNKS = 16
+
+
+@dataclass(frozen=True)
+class StepConfig:
+    stable: bool              # the stable integrator: exact drag, reaction and wind relaxation
+    has_air: bool             # air particles (False: the conventional foil, drag against jitter)
+    has_snow: bool
+    has_movers: bool
+    viscous: bool             # the optional pairwise viscosity
+    wind_kinds: tuple         # of "global", "local" present in the scene
+    gusts: bool
+    collides: bool            # solid air (walls, buildings, movers) near which flakes respawn
+    reacts: bool              # the snow's reaction on the air (2.13)
+    periodic: tuple           # per axis
+    atomic: bool              # per-chunk sums by float atomics (GPU) rather than serial runs (CPU)
+    chunks: int               # runs of the per-chunk sums where they are not atomic
+
+    @property
+    def integrator(self) -> str:
+        return "stable" if self.stable else "paper"
+
+
+def build(scene, layout, on_cpu: bool = True) -> StepConfig:
+    has_air = scene.air.model == "particles" and len(layout.air_pos) > 0
+    solid = np.isin(layout.air_kind, (lattice.BUILDING, lattice.MOVER, lattice.WALL))
+    return StepConfig(
+        stable=scene.time.integrator == "stable",
+        has_air=has_air,
+        has_snow=scene.snow.count > 0,
+        has_movers=has_air and bool(scene.movers),
+        viscous=has_air and scene.air.viscosity > 0,
+        wind_kinds=tuple(k for k in ("global", "local") if any(w.type == k for w in scene.wind)) if has_air else (),
+        gusts=has_air and any(w.gust is not None for w in scene.wind),
+        collides=has_air and bool(np.any(solid)),
+        reacts=has_air and scene.snow.reaction > 0 and scene.snow.count > 0 and layout.n_free > 0,
+        periodic=tuple(bool(p) for p in lattice.periodic_axes(scene)),
+        atomic=not on_cpu,
+        chunks=CHUNKS,
+    )

@@ -1,5 +1,34 @@
-"""Bounds on what a scene or a flag may ask for, checked before anything is allocated."""
+"""Bounds on what a scene or a flag may ask for, checked before anything is allocated.
+
+No Taichi and no NumPy arrays here: the estimate is arithmetic on the scene's numbers, so that a
+scene asking for petabytes is refused in a microsecond, with the key to blame.
+
+The estimate counts, per particle, the Taichi fields of air.py, snow.py and binning.py at f64
+(a scene does not know its precision; f64 is the larger) plus the NumPy layout arrays that live
+beside them while the simulation is built (lattice.py), and 8 bytes per grid cell for each
+binning grid. It is deliberately on the high side: the measured steady growth is 52 bytes per
+flake at f32 (README, "Speed"), against SNOW_BYTES = 136 here.
+"""
+import math
 import os
+
+MAX_SUBSTEPS = 4096          # = simulation.MAX_SUBSTEPS, the most substeps a step may take
+MAX_PARTICLES = 2**31 - 1    # particle indices and counts are 32-bit ints in the kernels
+MAX_CELLS = 2**31 - 1        # so are the binning grids' cell indices
+MAX_CHUNKS = 16              # rows of the per-chunk sums (config.CHUNKS; a test keeps them equal)
+
+FLOAT = 8                    # bytes of a float at f64
+INT = 4                      # bytes of an i32 / u32
+VEC3 = 3 * FLOAT
+# Per flake: pos, vel and the sort's tmp_vec (vec3), id and tmp_id (i32), the grid's cell_of and
+# ids (i32); and the layout's snow_pos with one NumPy temporary beside it (float64 vec3 each).
+SNOW_BYTES = 3 * VEC3 + 2 * INT + 2 * INT + 2 * 3 * 8
+# Per air particle: pos, vel, force, du (vec3), kind, mask (i32/u32), two grids' cell_of and ids;
+# and the layout (positions, offsets and their reordered copies, indices, kinds, masks: 176 B).
+AIR_BYTES = 4 * VEC3 + 2 * INT + 2 * 2 * INT + 176
+# Per free air particle and chunk: the repulsion's partner shares (vec3) and the reaction's sums (vec4).
+FREE_CHUNK_BYTES = VEC3 + 4 * FLOAT
+CELL_BYTES = 2 * INT         # per grid cell: cell_count and cell_start
 
 
 def available_bytes() -> int:
@@ -8,3 +37,78 @@ def available_bytes() -> int:
         return int(os.sysconf("SC_PAGE_SIZE")) * int(os.sysconf("SC_PHYS_PAGES"))
     except (ValueError, OSError, AttributeError):
         return 0
+
+
+def show_bytes(n: float) -> str:
+    """1536 -> '1.5 KiB'."""
+    units = ("B", "KiB", "MiB", "GiB", "TiB", "PiB", "EiB", "ZiB", "YiB")
+    for unit in units:
+        if n < 1024 or unit == units[-1]:
+            return f"{n:.0f} {unit}" if unit == "B" else f"{n:.3g} {unit}"
+        n /= 1024
+
+
+def grid_cells(size, cell_min: float, periodic) -> int:
+    """Cells of a binning grid over the box [0, size] (binning.Grid's formula)."""
+    n = 1
+    for s, p in zip(size, periodic):
+        k = max(1, math.floor(s / cell_min + 1e-9))
+        n *= 1 if (p and k < 3) else k
+    return n
+
+
+def box_particles(lo, hi, spacing: float) -> int:
+    """How many particles lattice.box_particles puts in a box."""
+    return math.prod(max(1, round((h - l) / spacing)) for l, h in zip(lo, hi))
+
+
+def sphere_particles(radius: float, spacing: float) -> int:
+    """An upper bound on lattice.sphere_offsets' count: the cube around the sphere."""
+    return (2 * math.floor(radius / spacing + 1e-9) + 1) ** 3
+
+
+def estimate(cells, spacing, sides="periodic", air_model="particles", air_reach=2.0, snow_count=1000,
+             snow_reach=1.0, collision_distance=None, extra_air=0) -> dict:
+    """Bytes a scene would allocate, by the key that drives each part:
+    {"snow.count": flakes, "domain.cells": air particles, "air.reach": the air's repulsion grid,
+    "snow.reach": the snow's two grids}. ``extra_air`` counts building and mover particles."""
+    size = [c * spacing for c in cells]
+    periodic = (sides == "periodic", False, sides == "periodic")
+    cd = 0.5 * spacing if collision_distance is None else collision_distance
+    query = max(snow_reach * spacing, cd)
+    parts = {"snow.count": snow_count * SNOW_BYTES, "domain.cells": 0, "air.reach": 0, "snow.reach": 0}
+    if air_model == "particles":
+        n_air = math.prod(cells) + extra_air
+        parts["domain.cells"] = n_air * (AIR_BYTES + MAX_CHUNKS * FREE_CHUNK_BYTES)
+        parts["air.reach"] = grid_cells(size, air_reach * spacing, periodic) * CELL_BYTES
+        parts["snow.reach"] = 2 * grid_cells(size, query, periodic) * CELL_BYTES  # air.fine and the snow's
+    return parts
+
+
+def check(parts: dict, counts: dict, memory: int | None = None):
+    """(key, reason) for the first size that is too big, else None: the memory first, then the
+    stated bounds. ``counts`` maps a key to (number, bound, what) for the stated upper bounds, e.g.
+    {"snow.count": (n, MAX_PARTICLES, "flakes")}; ``parts`` is ``estimate``'s result, compared
+    with ``memory`` (default: this machine's; 0 skips the comparison).
+    """
+    memory = available_bytes() if memory is None else memory
+    total = sum(parts.values())
+    if memory and total > memory:
+        key = max(parts, key=parts.get)
+        return key, (f"the scene needs about {show_bytes(total)} of memory ({show_bytes(parts[key])} of it "
+                     f"from this key; an estimate made before allocating), more than the "
+                     f"{show_bytes(memory)} this machine has")
+    for key, (n, bound, what) in counts.items():
+        if n > bound:
+            return key, f"{n} {what} is more than the {bound} the kernels can index (32-bit)"
+    return None
+
+
+def scene_estimate(scene) -> dict:
+    """``estimate`` for a Scene object (for callers that change a scene after it was loaded,
+    e.g. a quality preset that halves the spacing)."""
+    d, s = scene.domain, scene.snow
+    extra = sum(box_particles(b.box.min, b.box.max, d.spacing) for b in scene.buildings)
+    extra += sum(sphere_particles(m.radius, d.spacing) for m in scene.movers)
+    return estimate(d.cells, d.spacing, d.sides, scene.air.model, scene.air.reach, s.count, s.reach,
+                    s.collision_distance, extra)

@@ -23,7 +23,7 @@ wind:
 buildings:
   - {box: {min: [24, 0, 16], max: [28, 20, 36]}}
 movers:
-  - {path: [[0, 12, 8], [52, 12, 8], [52, 12, 40]], speed: 8.0, loop: false, radius: 2.5}
+  - {path: [[4, 12, 8], [48, 12, 8], [48, 12, 40]], speed: 8.0, loop: false, radius: 2.5}   # walls: inside
 camera: {position: [80, 40, 110], lookat: [26, 12, 26], fov: 50}
 """
 
@@ -65,7 +65,7 @@ def test_full_scene_values(tmp_path):
 def test_minimal_scene_defaults(tmp_path):
     s = Scene.load(write(tmp_path, "name: plain\n"))
     assert (s.description, s.seed, s.camera, s.wind, s.buildings, s.movers) == ("", 0, None, [], [], [])
-    assert (s.time.dt, s.time.substeps, s.time.integrator) == (1 / 24, 1, "paper")
+    assert (s.time.dt, s.time.substeps, s.time.integrator) == (1 / 24, 1, "stable")
     assert (s.domain.cells, s.domain.spacing, s.domain.sides) == ((13, 8, 13), 4.0, "periodic")
     assert s.domain.fixed_layers == ("bottom", "top")
     np.testing.assert_array_equal(s.domain.size, [52, 32, 52])
@@ -165,7 +165,7 @@ BAD = [
     ("name: t\nmovers:\n  - path:\n      - [0, 1, 2]\n      - [0, 1]\n    speed: 1\n", 5, "movers[0].path[1]",
      "expected 3 numbers, got 2"),
     # the file as a whole
-    ("name: t\nsnow: {count: 3\ntime: {}\n", 3, "<file>", "not valid YAML"),
+    ("name: t\nsnow: {count: 3\ntime: {}\n", 2, "<file>", "'{' opened here is not closed"),
     ("name: t\n  bad indent: [\n", 2, "<file>", "not valid YAML"),
     ("name: t\nseed: 1\x07\n", 2, "<file>", "not valid YAML"),
     ("- a\n- b\n", 1, "<root>", "expected a mapping at the top level, got a list"),
@@ -280,3 +280,172 @@ SCENES = sorted((Path(__file__).resolve().parents[1] / "taichi_snow" / "scenes")
 def test_shipped_scenes_load(path):
     s = Scene.load(path)
     assert s.name and s.snow.spawn is not None
+
+
+def test_default_integrator_is_stable_and_no_shipped_scene_pins_paper():
+    assert Scene.from_dict({"name": "d"}).time.integrator == "stable"
+    for path in SCENES:
+        assert Scene.load(path).time.integrator == "stable", path.name
+
+
+# ---------------------------------------------------------------- YAML syntax errors, at their line
+
+SYNTAX = [
+    # (text, the line where the problem is)
+    ("name: t\nsnow: {count: 3\ntime: {}\n", 2),                              # unclosed brace
+    ("name: t\nsnow: {count: 3\n", 2),                                        # unclosed at the end of the file
+    ("name: t\ndomain: {cells: [13, 8, 13\n        spacing: 4}\n", 2),         # unclosed bracket
+    ("name: t\nsnow: {count: 3,\n       reach: 1.0\n       fall_speed: 2}\nseed: 1\n", 3),   # a missing comma
+    ("name: t\nwind:\n  - {type: global, force: [1, 0, 0]\n  - {type: local}\n", 3),          # unclosed in a list
+    ("name: t\nsnow:\n  count: 3\n    reach: 2\ntime: {}\n", 4),              # indented too far
+    ("name: t\nsnow:\n    count: 3\n  reach: 2\ntime: {}\n", 4),              # indented back too little
+    ("name: t\nsnow:\n\tcount: 3\n", 3),                                      # a tab
+    ("name: t\nseed: 1\nsnow:\n  count: 3\n\treach: 2\n", 5),                  # a tab, later
+    ("name: t\nsnow\ntime: {}\n", 2),                                          # a key without ':'
+    ("name: t\ndescription: \"never closed\nseed: 3\ntime: {}\n", 2),         # an unclosed quote
+    ("name: t\nseed: 1\n- a\n", 3),                                            # a list item in a mapping
+]
+
+
+@pytest.mark.parametrize("text, line", SYNTAX, ids=[str(i) for i in range(len(SYNTAX))])
+def test_yaml_syntax_error_reported_at_its_line(tmp_path, text, line):
+    path = write(tmp_path, text)
+    with pytest.raises(SceneError) as info:
+        Scene.load(path)
+    assert (info.value.key, info.value.line) == ("<file>", line), str(info.value)
+    assert str(info.value).startswith(f"{path}:{line}: <file>: not valid YAML: ")
+    assert "\n" not in str(info.value)
+
+
+# ---------------------------------------------------------------- checked against the domain at load
+
+DOMAIN = [
+    # mover paths: every point inside the domain [0, 52] x [0, 32] x [0, 52]
+    ("movers:\n  - speed: 2\n    path:\n      - [0, 12, 8]\n      - [26, 40, 8]\n", 6, "movers[0].path[1]",
+     "y = 40 is outside the domain [0, 32]"),
+    ("movers:\n  - {path: [[-4, 12, 8], [52, 12, 8]], speed: 2}\n", 3, "movers[0].path[0]",
+     "x = -4 is outside the domain [0, 52]"),
+    # mover spheres: y is always closed
+    ("movers:\n  - path: [[0, 12, 8], [52, 30, 8]]\n    speed: 2\n    radius: 4\n", 5, "movers[0].radius",
+     "reaches y = 34, outside the domain [0, 32] (the y faces are closed)"),
+    # with walls x and z are closed too
+    ("domain: {sides: walls}\nmovers:\n  - path: [[2, 12, 8], [50, 12, 8]]\n    speed: 2\n    radius: 3\n", 6,
+     "movers[0].radius", "reaches x = -1, outside the domain [0, 52] (the x faces are closed)"),
+    # buildings and spawn (the spawn box must leave room for snow)
+    ("buildings:\n  - {box: {min: [0, 0, 0], max: [60, 8, 52]}}\n", 3, "buildings[0].box.max", "x = 60 is outside"),
+    ("snow:\n  spawn: {min: [25, 2, 20], max: [27, 18, 30]}\nbuildings:\n  - {box: {min: [24, 0, 16], max: [28, 20, 36]}}\n",
+     3, "snow.spawn", "wholly inside buildings[0]"),
+    ("buildings:\n  - {box: {min: [0, 24, 0], max: [52, 32, 52]}}\n", 1, "snow.spawn", "wholly inside buildings[0]"),
+    # local wind regions must overlap the domain
+    ("wind:\n  - type: local\n    velocity: [1, 0, 0]\n    box: {min: [60, 0, 0], max: [70, 10, 10]}\n", 5,
+     "wind[0].box", "does not overlap the domain"),
+    ("wind:\n  - {type: local, force: [1, 0, 0], box: {min: [0, 32, 0], max: [52, 40, 52]}}\n", 3, "wind[0].box",
+     "does not overlap the domain"),
+    ("wind:\n  - type: local\n    force: [1, 0, 0]\n    sphere: {center: [-10, 10, 10], radius: 9.9}\n", 5,
+     "wind[0].sphere", "does not overlap the domain"),
+    # the camera: finite (checked as every number), somewhere to look, not along the up axis
+    ("camera: {position: [26, 12, 26], lookat: [26, 12, 26]}\n", 2, "camera.lookat", "same point as camera.position"),
+    ("camera: {position: [26, 60, 26], lookat: [26, 12, 26]}\n", 2, "camera.lookat", "runs along the up (y) axis"),
+    ("camera:\n  position: [26.5, -40, 26]\n  lookat: [26, 12, 26]\n", 4, "camera.lookat", "along the up (y) axis"),
+    ("camera: {position: [26, .inf, 26]}\n", 2, "camera.position[1]", "expected a finite number"),
+    ("camera: {lookat: [80, 40, 110]}\n", 2, "camera.lookat", "same point as camera.position"),  # the default position
+]
+
+
+@pytest.mark.parametrize("text, line, key, reason", DOMAIN, ids=[f"{d[2]}-{i}" for i, d in enumerate(DOMAIN)])
+def test_checked_against_the_domain(tmp_path, text, line, key, reason):
+    path = write(tmp_path, "name: t\n" + text)
+    with pytest.raises(SceneError) as info:
+        Scene.load(path)
+    err = info.value
+    assert (err.line, err.key) == (line, key), str(err)
+    assert reason in err.reason, str(err)
+    assert str(err) == f"{path}:{line}: {key}: {err.reason}"
+
+
+@pytest.mark.parametrize("text", [
+    "movers:\n  - {path: [[0, 12, 26], [52, 12, 26]], speed: 8, radius: 4}\n",       # spans periodic x face to face
+    "movers:\n  - {path: [[0, 4, 0], [52, 28, 52]], speed: 8, radius: 4}\n",        # the sphere fits on y
+    "domain: {sides: walls}\nmovers:\n  - {path: [[4, 4, 4], [48, 28, 48]], speed: 2, radius: 4}\n",
+    "wind:\n  - {type: local, force: [1, 0, 0], box: {min: [-10, -10, -10], max: [0.5, 100, 100]}}\n",  # overlaps
+    "wind:\n  - {type: local, force: [1, 0, 0], sphere: {center: [-5, 10, 10], radius: 5.5}}\n",
+    "snow: {spawn: {min: [20, 2, 20], max: [27, 18, 30]}}\nbuildings:\n  - {box: {min: [24, 0, 16], max: [28, 20, 36]}}\n",
+    "buildings:\n  - {box: {min: [0, 0, 0], max: [52, 8, 52]}}\n",                   # over the whole floor
+    "camera: {position: [26, 60, 27], lookat: [26, 12, 26]}\n",                     # steep but not vertical
+])
+def test_extreme_but_legal_placements_load(tmp_path, text):
+    Scene.load(write(tmp_path, "name: t\n" + text))
+
+
+def test_extremes_matrix_scenes_stay_valid():
+    """The extreme-but-legal scenes of tests/test_extremes.py all load (but one: see the report)."""
+    cases = __import__("tests.test_extremes", fromlist=["CASES"]).CASES
+    for name, (spec, _steps, _special) in cases.items():
+        if name == "spawn inside a building":
+            with pytest.raises(SceneError, match="wholly inside buildings"):
+                Scene.from_dict(spec)
+        else:
+            Scene.from_dict(spec)
+
+
+# ---------------------------------------------------------------- the watchdog section and to_dict
+
+
+def test_watchdog_max_speed(tmp_path):
+    assert Scene.from_dict({"name": "d"}).watchdog.max_speed is None
+    s = Scene.load(write(tmp_path, "name: w\nwatchdog: {max_speed: 60}\n"))
+    assert s.watchdog.max_speed == 60.0
+    for text, reason in (("watchdog: {max_speed: 0}\n", "must be > 0"), ("watchdog: {max_sped: 3}\n", "did you mean"),
+                         ("watchdog: 3\n", "expected a mapping")):
+        with pytest.raises(SceneError, match=reason):
+            Scene.load(write(tmp_path, "name: w\n" + text))
+
+
+def _plain(v):
+    """True if v is made only of dicts, lists, str, int, float, bool and None."""
+    if isinstance(v, dict):
+        return all(isinstance(k, str) and _plain(x) for k, x in v.items())
+    if isinstance(v, list):
+        return all(_plain(x) for x in v)
+    return v is None or type(v) in (str, int, float, bool)
+
+
+@pytest.mark.parametrize("path", SCENES + ["FULL"], ids=[p.name for p in SCENES] + ["FULL"])
+def test_to_dict_round_trips(tmp_path, path):
+    s = Scene.load(write(tmp_path, FULL) if path == "FULL" else path)
+    d = s.to_dict()
+    assert _plain(d)
+    again = Scene.from_dict(d)
+    assert again == s and again.to_dict() == d
+    assert Scene.load(write(tmp_path, yaml.safe_dump(d), "again.yaml")) == s    # and through a file
+    # it is a copy: changing it leaves the scene alone
+    d["snow"]["count"] = 7
+    assert s.snow.count != 7
+
+
+def test_to_dict_leaves_derived_fields_to_be_derived_again():
+    s = Scene.from_dict({"name": "d", "snow": {"drag": 0.5}, "watchdog": {"max_speed": 30},
+                         "wind": [{"type": "local", "sphere": {"center": [1, 2, 3], "radius": 4}, "force": [1, 0, 0]}]})
+    d = s.to_dict()
+    assert "spawn" not in d["snow"] and "collision_distance" not in d["snow"] and "fall_speed" not in d["snow"]
+    assert d["snow"]["drag"] == 0.5 and d["watchdog"] == {"max_speed": 30.0}
+    assert d["wind"][0]["sphere"] == {"center": [1.0, 2.0, 3.0], "radius": 4.0} and "fraction" not in d["wind"][0]
+    r = Scene.from_dict(d).replace(**{"domain.spacing": 2.0})
+    assert r.snow.collision_distance == 1.0 and r.snow.spawn == Box([0, 14, 0], [26, 16, 26])
+    assert Scene.from_dict(d) == s
+
+
+def test_equality_ignores_where_a_scene_came_from(tmp_path):
+    path = write(tmp_path, FULL)
+    a, b = Scene.load(path), Scene.from_dict(yaml.safe_load(FULL))
+    assert a.source == str(path) and b.source == "<dict>" and a == b
+    assert a != b.replace(seed=8)
+
+
+def test_every_name_imported_today_still_imports():
+    import taichi_snow.scene as pkg
+    for name in ("Scene", "SceneError", "Box", "Sphere", "TimeCfg", "DomainCfg", "AirCfg", "SnowCfg", "WindCfg",
+                 "Gust", "BuildingCfg", "MoverCfg", "CameraCfg", "WatchdogCfg", "default_camera", "INTEGRATORS",
+                 "SIDES", "LAYERS", "AIR_MODELS", "INITIAL", "WIND_TYPES", "QUALITIES", "MAX_WIND_SOURCES"):
+        assert hasattr(pkg, name), name
+    assert pkg.INTEGRATORS == ("paper", "stable") and pkg.QUALITIES == ("fast", "balanced", "accurate")

@@ -1,0 +1,212 @@
+"""The scene schema, declared once: every key's type, default, bounds and meaning.
+
+The dataclasses (model.py) take their defaults from here, the validator (validate.py) its types,
+bounds and defaults, and the key tables of ``taichi_snow/scenes/README.md`` are made from it
+(tables.py: ``python -m taichi_snow.scene.tables --write``).
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+from .. import limits
+
+INTEGRATORS = ("paper", "stable")
+SIDES = ("periodic", "walls")
+LAYERS = ("bottom", "top")
+AIR_MODELS = ("particles", "none")
+INITIAL = ("column", "spawn")
+WIND_TYPES = ("global", "local")
+QUALITIES = ("fast", "balanced", "accurate")
+MAX_WIND_SOURCES = 32   # each global source owns one bit of a per-particle mask
+
+REQUIRED = object()     # a key that must be given
+# The default camera, as multiples of the domain's size (for the default domain: [80, 40, 110]
+# looking at [26, 12, 26]): a view from the +x/+z side that frames the whole domain.
+CAMERA_POSITION = (80 / 52, 40 / 32, 110 / 52)
+CAMERA_LOOKAT = (0.5, 12 / 32, 0.5)
+
+
+@dataclass(frozen=True)
+class Key:
+    """One scene key. ``kind`` names the converter in validate.py; ``gt``.. ``le`` bound a number
+    or integer; ``options`` are the words of a ``choice``; ``shown`` overrides how the README
+    shows the default (for defaults derived from other keys); ``note`` adds to the type column."""
+    name: str
+    kind: str
+    default: object
+    meaning: str
+    unit: str = ""
+    gt: float | None = None
+    ge: float | None = None
+    lt: float | None = None
+    le: float | None = None
+    options: tuple = ()
+    shown: str | None = None
+    note: str = ""
+
+    @property
+    def required(self) -> bool:
+        return self.default is REQUIRED
+
+    def bounds(self) -> dict:
+        return {k: v for k, v in (("gt", self.gt), ("ge", self.ge), ("lt", self.lt), ("le", self.le))
+                if v is not None}
+
+
+# Every section of a scene, in file order. "wind", "buildings" and "movers" are lists of such
+# mappings; "box", "sphere" and "gust" are the small mappings used inside them.
+SECTIONS = {
+    "": (
+        Key("name", "string", REQUIRED, "Short name, used for output files and window titles.",
+            note="not empty"),
+        Key("description", "string", "", "Free text."),
+        Key("seed", "integer", 0, "Seeds every random choice (which air feels global wind, snow positions, "
+            "respawn places, `air.model: none` jitter), so a scene replays the same way, bit for bit, on any "
+            "number of threads.", ge=0),
+        Key("quality", "choice", None, "A measured preset applied when the simulation is built: `fast` = the "
+            "`paper` step at the scene's spacing; `balanced` = the `stable` integrator; `accurate` = `stable` "
+            "with a 2 m air spacing over (as nearly as whole cells allow) the same domain. See the README's "
+            "\"Presets\" for what each costs. The CLI's `--quality` overrides it.", options=QUALITIES),
+    ),
+    "time": (
+        Key("dt", "number", 1 / 24, "Time advanced per frame.", unit="s", gt=0, shown="`1/24` (0.041667)"),
+        Key("substeps", "integer", 1, "Solver steps per frame; each advances `dt / substeps`.",
+            ge=1, le=limits.MAX_SUBSTEPS),
+        Key("integrator", "choice", "stable", "`stable` floors w1's distance, integrates the drag, the "
+            "reaction and `velocity` winds exactly, and adapts the substeps (CFL 0.2 spacing, repulsion "
+            "stiffness, viscosity, movers never jumping past the collision distance); `substeps` is then a "
+            "minimum. It stays finite in every case of the extremes tests and costs about 1.2x `paper`. "
+            "`paper` is the thesis's explicit step (docs/model.md, 2.6-2.13) exactly: cheaper, but it can "
+            "diverge (a strong reaction in a closed box, a long `dt`).", options=INTEGRATORS),
+    ),
+    "domain": (
+        Key("cells", "cells", (13, 8, 13), "Lattice cells along x, y, z."),
+        Key("spacing", "number", 4.0, "Air lattice spacing. The domain is `[0, cells * spacing]`.", unit="m", gt=0),
+        Key("sides", "choice", "periodic", "`periodic`: what leaves through a side face comes back through the "
+            "opposite one (x and z). `walls`: the four side faces are sealed with fixed particles.",
+            options=SIDES),
+        Key("fixed_layers", "layers", LAYERS, "Lattice layers made of fixed (never moving) air particles: the "
+            "ground and/or the lid. May be empty `[]`; each name at most once."),
+    ),
+    "air": (
+        Key("model", "choice", "particles", "`particles`: the air is a lattice of particles that push on each "
+            "other and carry the wind. `none`: the conventional foil for comparison - no air particles; the "
+            "snow falls at `snow.fall_speed` with seeded random jitter of amplitude `jitter`.",
+            options=AIR_MODELS),
+        Key("reach", "number", 2.0, "Kernel radius of the air particles (`r_e = reach * spacing`).",
+            unit="multiple of `spacing`", gt=0),
+        Key("repulsion", "number", 2.0, "Strength (alpha) of the pressure-like repulsion between air particles.",
+            unit="1/s^2", ge=0),
+        Key("viscosity", "number", 0.0, "Not in the thesis. A pairwise smoothing of the air's velocity, "
+            "`du_i = dt * nu / sigma * sum_j (u_j - u_i) w2(r_ij)` with `sigma` the lattice mean of `sum w2`; "
+            "it conserves momentum exactly. The lattice with `reach: 2` is an unstable equilibrium (measured: "
+            "still air at rest heats up to 1.6 m/s rms after about 8 s, from float rounding alone); "
+            "`viscosity: 2` keeps it at rest. It also fills wakes, so the building scene leaves it at 0.",
+            unit="1/s", ge=0),
+        Key("jitter", "number", 0.3, "Amplitude of the seeded random jitter in the velocity the snow is dragged "
+            "toward; used only by `model: none`.", unit="m/s", ge=0),
+    ),
+    "snow": (
+        Key("count", "integer", 1000, "Number of snow particles. `0` is allowed (air only). The scene's memory "
+            "(flakes, air, grids) is estimated at load time and must fit this machine's memory.",
+            ge=0, note=f"at most {limits.MAX_PARTICLES}"),
+        Key("reach", "number", 1.0, "Radius within which a snow particle feels the air: "
+            "`r_e = reach * spacing`.", unit="multiple of `spacing`", gt=0),
+        Key("fall_speed", "number", 1.0, "Terminal speed in still air. It sets the drag coefficient "
+            "`b = g / (fall_speed * n * pi * r_e^3 / 3)` with `n = 1 / spacing^3` (air particles per m^3) and "
+            "`r_e = snow.reach * spacing`.", unit="m/s", gt=0),
+        Key("drag", "number", None, "The drag coefficient `b` given directly. Give `fall_speed` **or** `drag`, "
+            "not both; giving `drag` alone leaves `fall_speed` unset (`None`).", ge=0),
+        Key("reaction", "number", 0.05, "Coefficient alpha_b of eq. 2.13: how strongly snow pushes back on the "
+            "air it moves through. `0` switches the reaction off.", ge=0),
+        Key("collision_distance", "number", None, "A snow particle this close to a fixed particle (ground, "
+            "building, mover, wall) has hit it and respawns.", unit="m", ge=0, shown="half of `domain.spacing`"),
+        Key("spawn", "box", None, "Where snow respawns after touching the ground or colliding with a building, "
+            "mover or wall particle. Must lie inside `[0, cells * spacing]` (touching the faces is fine) and "
+            "must not lie wholly inside a building.", note="inside the domain",
+            shown="the top layer: `{min: [0, size_y - spacing, 0], max: size}`"),
+        Key("initial", "choice", "column", "Where the starting snow is. `column`: spread over the spawn box's "
+            "x-z footprint at all heights from 0 up to `spawn.max.y`, so the sky is already full at frame 0. "
+            "`spawn`: inside the spawn box only.", options=INITIAL),
+    ),
+    "wind": (
+        Key("type", "choice", REQUIRED, "`global`: acts on a seeded random `fraction` of the free (non-fixed) "
+            "air particles, chosen once. `local`: acts on every air particle that is currently inside the "
+            "region.", options=WIND_TYPES),
+        Key("force", "vec3", None, "A constant acceleration added to the chosen air.", unit="m/s^2", shown="-"),
+        Key("velocity", "vec3", None, "A target wind speed: the air is driven toward it with "
+            "`f = (velocity - u) / relax`, where `u` is the particle's velocity.", unit="m/s", shown="-"),
+        Key("relax", "number", 1.0, "Relaxation time of `velocity`; smaller is stiffer. Only used with "
+            "`velocity` (allowed, and ignored, with `force`).", unit="s", gt=0),
+        Key("fraction", "number", 0.2, "Share of the free air a `global` source acts on. Not allowed on `local`.",
+            ge=0, le=1),
+        Key("box", "box", None, "Region of a `local` source. Not allowed on `global`. May reach outside the "
+            "domain, but must overlap it.", shown="-"),
+        Key("sphere", "sphere", None, "Region of a `local` source (instead of `box`). Not allowed on `global`. "
+            "Must overlap the domain.", shown="-"),
+        Key("gust", "gust", None, "Makes the source pulse: its `force` or `velocity` is scaled by "
+            "`1 + amplitude * sin(2*pi*t / period)`. `period` (> 0, s) and `amplitude` (>= 0) are both "
+            "required."),
+    ),
+    "buildings": (
+        Key("box", "box", REQUIRED, "The block. Must lie inside `[0, cells * spacing]` (touching faces is fine, "
+            "e.g. standing on the ground at y = 0).", note="inside the domain"),
+    ),
+    "movers": (
+        Key("path", "path", REQUIRED, "Polyline to follow, starting at the first point. Every point must lie "
+            "inside the domain (on a periodic axis the path may run from face to face).", unit="m"),
+        Key("speed", "number", REQUIRED, "Speed along the path.", unit="m/s", gt=0),
+        Key("loop", "bool", True, "`true`: after the last point, restart at the first. When the path spans a "
+            "periodic axis end to end (e.g. x from 0 to 52) the restart is seamless. `false`: stop at the last "
+            "point."),
+        Key("radius", "number", 0.0, "`0`: a single particle. Larger: fill a sphere of this radius with extra "
+            "controlled particles on the lattice spacing, all moving together. Around every path point the "
+            "sphere must fit inside the domain on its closed axes (y, and x and z with `sides: walls`).",
+            unit="m", ge=0),
+    ),
+    "camera": (
+        Key("position", "vec3", None, "Eye position (for the default domain: `[80, 40, 110]`).", unit="m",
+            shown="`size * [1.54, 1.25, 2.12]`"),
+        Key("lookat", "vec3", None, "Point looked at (default domain: `[26, 12, 26]`). It must differ from "
+            "`position`, and the view must not run straight along the up (y) axis.", unit="m",
+            shown="`size * [0.5, 0.375, 0.5]`"),
+        Key("fov", "number", 45.0, "Vertical field of view.", unit="degrees", gt=0, lt=180),
+    ),
+    "watchdog": (
+        Key("max_speed", "number", None, "Any air or snow particle faster than this counts as diverged "
+            "(`simulate` exits 3). Left out, the simulation derives a bound from the scene's winds, movers and "
+            "fall speed.", unit="m/s", gt=0, shown="derived from the scene"),
+    ),
+    "box": (
+        Key("min", "vec3", REQUIRED, "Lower corner.", unit="m"),
+        Key("max", "vec3", REQUIRED, "Upper corner, `>= min` on every axis.", unit="m"),
+    ),
+    "sphere": (
+        Key("center", "vec3", REQUIRED, "Centre.", unit="m"),
+        Key("radius", "number", REQUIRED, "Radius.", unit="m", gt=0),
+    ),
+    "gust": (
+        Key("period", "number", REQUIRED, "Period of the pulse.", unit="s", gt=0),
+        Key("amplitude", "number", REQUIRED, "Relative amplitude of the pulse.", ge=0),
+    ),
+}
+LISTS = ("wind", "buildings", "movers")   # sections that are lists of mappings
+TOP_SECTIONS = ("time", "domain", "air", "snow", "wind", "buildings", "movers", "camera", "watchdog")
+
+
+def keys(section: str) -> dict:
+    """{name: Key} of one section ("" for the top level)."""
+    return {k.name: k for k in SECTIONS[section]}
+
+
+def default(dotted: str):
+    """The default of ``section.key`` (``"seed"`` for a top-level key); None for required keys."""
+    section, _, name = dotted.rpartition(".")
+    d = keys(section)[name].default
+    return None if d is REQUIRED else d
+
+
+def allowed(section: str) -> tuple:
+    """Every key a section may hold (the top level also holds the sections)."""
+    names = tuple(k.name for k in SECTIONS[section])
+    return names + TOP_SECTIONS if section == "" else names

@@ -1,0 +1,365 @@
+"""Validation: a parsed scene mapping -> the same mapping with every default filled in and every
+value converted (vectors as float64 arrays), or a SceneError naming the line and the key.
+
+The types, bounds and defaults come from schema.py; the rules that tie keys together (either
+`force` or `velocity`, a local wind needs a region) and every check against the domain (boxes,
+spawn, mover paths and spheres, wind regions, the camera, the memory a scene needs) are here.
+"""
+from __future__ import annotations
+
+import difflib
+import math
+import operator
+import re
+
+import numpy as np
+
+from .. import limits
+from . import schema
+from .errors import SceneError
+
+_COMPARE = {">": operator.gt, ">=": operator.ge, "<": operator.lt, "<=": operator.le}
+# The view must be this far off the up (y) axis: nearer, the image's right and up directions
+# come from a vanishing cross product and turn wildly with the smallest change.
+CAMERA_MIN_ANGLE_DEG = 1.0
+_TOL = 1e-9   # relative slack for points on a face of the domain (float input such as 52.0000001)
+
+
+class Ctx:
+    """Where errors go: the file's path and its {dotted key: line} (None for a dict)."""
+
+    def __init__(self, path, lines):
+        self.path, self.lines = path, lines
+
+    def line(self, key):
+        """Line of ``key``, else of its nearest written parent; None for dicts."""
+        if self.lines is None:
+            return None
+        while key and key not in self.lines:
+            parent = re.sub(r"(\.[^.\[\]]*|\[\d+\])$", "", key)
+            key = parent if parent != key else ""     # a top-level key not in the file: the root
+        return self.lines.get(key or "<root>")
+
+    def fail(self, key, reason, line=None):
+        raise SceneError(self.path, line if line is not None else self.line(key), key, reason)
+
+
+def show(v) -> str:
+    if v is None:
+        return "null"
+    if isinstance(v, (bool, np.bool_)):
+        return "true" if v else "false"
+    if isinstance(v, dict):
+        return "a mapping"
+    if isinstance(v, (list, tuple, np.ndarray)):
+        return f"a list of {len(v)} items"
+    s = repr(v)
+    return s if len(s) <= 40 else s[:37] + "..."
+
+
+def _hint(word, options) -> str:
+    close = difflib.get_close_matches(str(word), options, n=1, cutoff=0.6)
+    return f" (did you mean '{close[0]}'?)" if close else f" (expected one of: {', '.join(options)})"
+
+
+# ------------------------------------------------------------------ converters, by Key.kind
+
+
+def _number(ctx, key, v, gt=None, ge=None, lt=None, le=None):
+    if isinstance(v, (bool, np.bool_)) or not isinstance(v, (int, float, np.integer, np.floating)):
+        ctx.fail(key, f"expected a number, got {show(v)}")
+    v = float(v)
+    if not math.isfinite(v):
+        ctx.fail(key, f"expected a finite number, got {v}")
+    for op, bound in ((">", gt), (">=", ge), ("<", lt), ("<=", le)):
+        if bound is not None and not _COMPARE[op](v, bound):
+            ctx.fail(key, f"must be {op} {bound:g}, got {v:g}")
+    return v
+
+
+def _integer(ctx, key, v, ge=None, le=None):
+    if isinstance(v, (bool, np.bool_)) or not isinstance(v, (int, np.integer)):
+        ctx.fail(key, f"expected an integer, got {show(v)}")
+    if ge is not None and v < ge:
+        ctx.fail(key, f"must be >= {ge}, got {v}")
+    if le is not None and v > le:
+        ctx.fail(key, f"must be <= {le}, got {v}")
+    return int(v)
+
+
+def _string(ctx, key, v):
+    if not isinstance(v, str):
+        ctx.fail(key, f"expected a string, got {show(v)}")
+    return v
+
+
+def _boolean(ctx, key, v):
+    if not isinstance(v, (bool, np.bool_)):
+        ctx.fail(key, f"expected true or false, got {show(v)}")
+    return bool(v)
+
+
+def _choice(ctx, key, v, options):
+    if _string(ctx, key, v) not in options:
+        ctx.fail(key, f"unknown value '{v}'" + _hint(v, options))
+    return v
+
+
+def _list(ctx, key, v, n=None, at_least=0, what="items"):
+    """Check a list; return its items as (dotted key, value) pairs."""
+    if not isinstance(v, (list, tuple, np.ndarray)):
+        ctx.fail(key, f"expected a list of {what}, got {show(v)}")
+    if n is not None and len(v) != n:
+        ctx.fail(key, f"expected {n} {what}, got {len(v)}")
+    if len(v) < at_least:
+        ctx.fail(key, f"expected at least {at_least} {what}, got {len(v)}")
+    return [(f"{key}[{i}]", x) for i, x in enumerate(v)]
+
+
+def _vec3(ctx, key, v):
+    return np.array([_number(ctx, k, x) for k, x in _list(ctx, key, v, n=3, what="numbers")])
+
+
+def _cells(ctx, key, v):
+    return tuple(_integer(ctx, k, x, ge=1) for k, x in _list(ctx, key, v, n=3, what="integers"))
+
+
+def _layers(ctx, key, v):
+    layers = []
+    for k, x in _list(ctx, key, v, what="layer names"):
+        if _choice(ctx, k, x, schema.LAYERS) in layers:
+            ctx.fail(k, f"'{x}' is listed twice")
+        layers.append(x)
+    return tuple(layers)
+
+
+def _path(ctx, key, v):
+    return np.array([_vec3(ctx, k, p) for k, p in _list(ctx, key, v, at_least=2, what="points")])
+
+
+def _box(ctx, key, v):
+    m = section(ctx, key, v, "box")
+    for a, axis in enumerate("xyz"):
+        if m["min"][a] > m["max"][a]:
+            ctx.fail(key, f"min {axis} = {m['min'][a]:g} is greater than max {axis} = {m['max'][a]:g}")
+    return m
+
+
+def _sphere(ctx, key, v):
+    return section(ctx, key, v, "sphere")
+
+
+def _gust(ctx, key, v):
+    return section(ctx, key, v, "gust")
+
+
+_CONVERT = {"number": _number, "integer": _integer, "string": _string, "bool": _boolean, "choice": _choice,
+            "vec3": _vec3, "cells": _cells, "layers": _layers, "path": _path, "box": _box, "sphere": _sphere,
+            "gust": _gust}
+
+
+def convert(ctx, key, spec: schema.Key, v):
+    kw = spec.bounds() if spec.kind in ("number", "integer") else {}
+    if spec.kind == "choice":
+        kw["options"] = spec.options
+    return _CONVERT[spec.kind](ctx, key, v, **kw)
+
+
+def section(ctx, key, value, name, skip=()) -> dict:
+    """One mapping checked against schema section ``name``: {key: converted value or default}.
+    Keys in ``skip`` are left for the caller (their raw values are kept)."""
+    value = {} if value is None else value
+    if not isinstance(value, dict):
+        ctx.fail(key, f"expected a mapping, got {show(value)}")
+    allowed = schema.allowed(name)
+    for k in value:
+        if k not in allowed:
+            ctx.fail(_sub(key, k), f"unknown key '{k}'" + _hint(k, allowed))
+    out = {}
+    for spec in schema.SECTIONS[name]:
+        v = value.get(spec.name)
+        if spec.name in skip:
+            out[spec.name] = v
+        elif v is not None:
+            out[spec.name] = convert(ctx, _sub(key, spec.name), spec, v)
+        elif spec.required:
+            ctx.fail(_sub(key, spec.name), f"missing required key '{spec.name}'")
+        else:
+            out[spec.name] = spec.default
+    return out
+
+
+def _sub(key, name):
+    return f"{key}.{name}" if key else str(name)
+
+
+def _given(raw, name):
+    return isinstance(raw, dict) and raw.get(name) is not None
+
+
+# ------------------------------------------------------------------ the sections
+
+
+def _wind(ctx, key, raw):
+    w = section(ctx, key, raw, "wind")
+    if w["force"] is not None and w["velocity"] is not None:
+        ctx.fail(f"{key}.velocity", "give either 'force' or 'velocity', not both")
+    if w["force"] is None and w["velocity"] is None:
+        ctx.fail(key, "a wind source needs 'force' or 'velocity'")
+    if w["type"] == "global":
+        for k in ("box", "sphere"):
+            if w[k] is not None:
+                ctx.fail(f"{key}.{k}", f"'{k}' is only for local wind; global wind acts on the whole domain")
+    else:
+        if _given(raw, "fraction"):
+            ctx.fail(f"{key}.fraction", "'fraction' is only for global wind; local wind acts on all air in its region")
+        if w["box"] is not None and w["sphere"] is not None:
+            ctx.fail(f"{key}.sphere", "give either 'box' or 'sphere', not both")
+        if w["box"] is None and w["sphere"] is None:
+            ctx.fail(key, "local wind needs a region: 'box' or 'sphere'")
+    return w
+
+
+def _items(ctx, data, name, parse):
+    pairs = _list(ctx, name, data[name]) if data.get(name) is not None else []
+    if name == "wind" and len(pairs) > schema.MAX_WIND_SOURCES:
+        ctx.fail(name, f"at most {schema.MAX_WIND_SOURCES} wind sources, got {len(pairs)}")
+    for k, v in pairs:
+        if v is None:
+            ctx.fail(k, "expected a mapping, got null")
+    return [parse(ctx, k, v) for k, v in pairs]
+
+
+def check(data, ctx: Ctx) -> dict:
+    """The whole scene: {section: {key: value}} with lists for wind, buildings and movers, every
+    default filled in (camera None when not given); raises SceneError."""
+    if not isinstance(data, dict):
+        ctx.fail("<root>", f"expected a mapping at the top level, got {show(data)}")
+    if data.get("name") is None and all(k in schema.allowed("") for k in data):
+        ctx.fail("name", "missing required key 'name'", line=None if ctx.lines is None else 1)
+    out = section(ctx, "", data, "", skip=schema.TOP_SECTIONS)
+    if not out["name"].strip():
+        ctx.fail("name", "must not be empty")
+    for name in ("time", "domain", "air", "watchdog"):
+        out[name] = section(ctx, name, data.get(name), name)
+    snow = data.get("snow")
+    out["snow"] = section(ctx, "snow", snow, "snow")
+    if _given(snow, "fall_speed") and _given(snow, "drag"):
+        ctx.fail("snow.drag", "give either 'fall_speed' or 'drag', not both")
+    if _given(snow, "drag"):
+        out["snow"]["fall_speed"] = None
+    out["wind"] = _items(ctx, data, "wind", _wind)
+    out["buildings"] = _items(ctx, data, "buildings", lambda c, k, v: section(c, k, v, "buildings"))
+    out["movers"] = _items(ctx, data, "movers", lambda c, k, v: section(c, k, v, "movers"))
+    out["camera"] = None if data.get("camera") is None else section(ctx, "camera", data["camera"], "camera")
+    against_domain(out, ctx)
+    sizes(out, ctx)
+    return out
+
+
+# ------------------------------------------------------------------ checks against the domain
+
+
+def domain_size(domain) -> np.ndarray:
+    return np.array(domain["cells"], dtype=np.float64) * domain["spacing"]
+
+
+def default_spawn(domain):
+    size = domain_size(domain)
+    return {"min": np.array([0.0, size[1] - domain["spacing"], 0.0]), "max": size}
+
+
+def default_camera(size):
+    """(position, lookat) of the default camera for a domain of this size."""
+    return size * np.array(schema.CAMERA_POSITION), size * np.array(schema.CAMERA_LOOKAT)
+
+
+def _inside(ctx, key, p, size, axes="xyz"):
+    tol = _TOL * max(1.0, float(np.max(size)))
+    for a, axis in enumerate("xyz"):
+        if axis in axes and not -tol <= p[a] <= size[a] + tol:
+            ctx.fail(key, f"{axis} = {p[a]:g} is outside the domain [0, {size[a]:g}]")
+
+
+def _within(box, other) -> bool:
+    return bool(np.all(box["min"] >= other["min"]) and np.all(box["max"] <= other["max"]))
+
+
+def against_domain(s, ctx):
+    """Everything placed in the scene must fit the domain it is placed in."""
+    size = domain_size(s["domain"])
+    closed = "y" if s["domain"]["sides"] == "periodic" else "xyz"
+    for i, b in enumerate(s["buildings"]):
+        for end in ("min", "max"):
+            _inside(ctx, f"buildings[{i}].box.{end}", b["box"][end], size)
+    spawn = s["snow"]["spawn"]
+    if spawn is not None:
+        for end in ("min", "max"):
+            _inside(ctx, f"snow.spawn.{end}", spawn[end], size)
+    spawn = spawn if spawn is not None else default_spawn(s["domain"])
+    for i, b in enumerate(s["buildings"]):
+        if _within(spawn, b["box"]):
+            ctx.fail("snow.spawn", f"the spawn box lies wholly inside buildings[{i}]: snow would have no room "
+                     "to appear")
+    for i, m in enumerate(s["movers"]):
+        for k, p in enumerate(m["path"]):
+            _inside(ctx, f"movers[{i}].path[{k}]", p, size)
+        r = m["radius"]
+        tol = _TOL * max(1.0, float(np.max(size)))
+        for k, p in enumerate(m["path"]):
+            for a, axis in enumerate("xyz"):
+                if axis in closed and (p[a] - r < -tol or p[a] + r > size[a] + tol):
+                    ctx.fail(f"movers[{i}].radius", f"a sphere of radius {r:g} around path[{k}] reaches "
+                             f"{axis} = {p[a] - r if p[a] - r < 0 else p[a] + r:g}, outside the domain "
+                             f"[0, {size[a]:g}] (the {axis} faces are closed)")
+    for i, w in enumerate(s["wind"]):
+        if w["box"] is not None:
+            lo, hi = w["box"]["min"], w["box"]["max"]
+            if not (np.all(lo < size) and np.all(hi > 0)):
+                ctx.fail(f"wind[{i}].box", f"the region [{_v(lo)}]-[{_v(hi)}] does not overlap the domain "
+                         f"[0, 0, 0]-[{_v(size)}]: the wind would act on nothing")
+        if w["sphere"] is not None:
+            c, r = w["sphere"]["center"], w["sphere"]["radius"]
+            if np.linalg.norm(c - np.clip(c, 0.0, size)) >= r:
+                ctx.fail(f"wind[{i}].sphere", f"the sphere around [{_v(c)}] of radius {r:g} does not overlap the "
+                         f"domain [0, 0, 0]-[{_v(size)}]: the wind would act on nothing")
+    cam = s["camera"]
+    if cam is not None:
+        position, lookat = default_camera(size)
+        cam["position"] = position if cam["position"] is None else cam["position"]
+        cam["lookat"] = lookat if cam["lookat"] is None else cam["lookat"]
+        view = cam["lookat"] - cam["position"]
+        if not np.linalg.norm(view) > 0:
+            ctx.fail("camera.lookat", "is the same point as camera.position: the camera looks nowhere")
+        off_axis = math.degrees(math.atan2(math.hypot(view[0], view[2]), abs(view[1])))
+        if off_axis < CAMERA_MIN_ANGLE_DEG:
+            ctx.fail("camera.lookat", f"the view runs along the up (y) axis ({off_axis:.2g} degrees off it; at "
+                     f"least {CAMERA_MIN_ANGLE_DEG:g} needed): move position or lookat sideways")
+
+
+def _v(p) -> str:
+    return ", ".join(f"{x:g}" for x in p)
+
+
+def sizes(s, ctx):
+    """The memory the scene would allocate, estimated from its numbers (limits.py), and the
+    stated bounds on its counts: before anything is allocated."""
+    d, snow, sp = s["domain"], s["snow"], s["domain"]["spacing"]
+    extra = sum(limits.box_particles(b["box"]["min"], b["box"]["max"], sp) for b in s["buildings"])
+    extra += sum(limits.sphere_particles(m["radius"], sp) for m in s["movers"])
+    air = s["air"]["model"] == "particles"
+    parts = limits.estimate(d["cells"], sp, d["sides"], s["air"]["model"], s["air"]["reach"], snow["count"],
+                            snow["reach"], snow["collision_distance"], extra)
+    counts = {"snow.count": (snow["count"], limits.MAX_PARTICLES, "flakes")}
+    if air:
+        size = domain_size(d)
+        periodic = (d["sides"] == "periodic", False, d["sides"] == "periodic")
+        cd = 0.5 * sp if snow["collision_distance"] is None else snow["collision_distance"]
+        counts["domain.cells"] = (math.prod(d["cells"]) + extra, limits.MAX_PARTICLES, "air particles")
+        counts["air.reach"] = (limits.grid_cells(size, s["air"]["reach"] * sp, periodic), limits.MAX_CELLS,
+                               "grid cells (air.reach * domain.spacing per cell)")
+        counts["snow.reach"] = (limits.grid_cells(size, max(snow["reach"] * sp, cd), periodic), limits.MAX_CELLS,
+                                "grid cells (snow.reach * domain.spacing per cell)")
+    bad = limits.check(parts, counts)
+    if bad is not None:
+        ctx.fail(*bad)

@@ -435,6 +435,14 @@ def test_to_dict_leaves_derived_fields_to_be_derived_again():
     assert Scene.from_dict(d) == s
 
 
+def test_to_dict_is_plain_after_replace_with_numpy_values():
+    s = Scene.from_dict({"name": "d"}).replace(**{"snow.count": np.int64(5), "time.dt": np.float32(0.5),
+                                                 "seed": np.uint32(3)})
+    d = s.to_dict()
+    assert _plain(d) and (d["snow"]["count"], d["time"]["dt"], d["seed"]) == (5, 0.5, 3)
+    assert Scene.from_dict(d) == s
+
+
 def test_equality_ignores_where_a_scene_came_from(tmp_path):
     path = write(tmp_path, FULL)
     a, b = Scene.load(path), Scene.from_dict(yaml.safe_load(FULL))

@@ -31,6 +31,8 @@ def _plain(v):
     """A value as plain Python (lists, floats, ints, strings, bools, None, dicts)."""
     if isinstance(v, np.ndarray):
         return v.tolist()
+    if isinstance(v, np.generic):
+        return v.item()
     if isinstance(v, (tuple, list)):
         return [_plain(x) for x in v]
     if isinstance(v, _Cfg):

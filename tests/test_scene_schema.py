@@ -102,3 +102,11 @@ def test_markdown_table_shape():
     t = tables.markdown("time").splitlines()
     assert t[0] == "| key | type | default | meaning |" and len(t) == 2 + len(schema.SECTIONS["time"])
     assert t[3].startswith("| `substeps` | integer in [1, 4096] | `1` |")
+
+
+def test_the_readme_names_the_command_that_remakes_its_tables(capsys):
+    assert "`python -m taichi_snow.scene.tables --write`" in README.read_text(encoding="utf-8")
+    assert tables.main(["--markdown"]) == 0
+    out = capsys.readouterr().out
+    for section in schema.SECTIONS:
+        assert tables.markdown(section) in out

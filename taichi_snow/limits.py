@@ -112,3 +112,10 @@ def scene_estimate(scene) -> dict:
     extra += sum(sphere_particles(m.radius, d.spacing) for m in scene.movers)
     return estimate(d.cells, d.spacing, d.sides, scene.air.model, scene.air.reach, s.count, s.reach,
                     s.collision_distance, extra)
+
+
+def check_scene(scene):
+    """``check`` for a Scene object: (key, reason) or None. For a scene changed after loading
+    (Scene.load has already checked the file as written)."""
+    counts = {"snow.count": (scene.snow.count, MAX_PARTICLES, "flakes")}
+    return check(scene_estimate(scene), counts)

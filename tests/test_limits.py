@@ -114,3 +114,12 @@ def test_check_exits_2_with_one_line(tmp_path):
     lines = r.stderr.strip().splitlines()
     assert len(lines) == 1 and lines[0].startswith(f"{path}:2: snow.count: the scene needs about ")
     assert "Traceback" not in r.stderr
+
+
+def test_check_scene_for_a_scene_changed_after_loading():
+    s = Scene.from_dict({"name": "s"})
+    assert limits.check_scene(s) is None
+    key, reason = limits.check_scene(s.replace(**{"snow.count": 10**14}))
+    assert key == "snow.count" and "this machine has" in reason
+    key, _ = limits.check_scene(s.replace(**{"domain.cells": (10000, 1000, 10000)}))   # e.g. a finer preset
+    assert key == "domain.cells"

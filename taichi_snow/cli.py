@@ -177,6 +177,10 @@ def _prepare(args):
             f"ms/step here, lee error {pick.point['lee_error']:.3f}; this machine runs the seed point at "
             f"{seed_ms:.2f} ms/step)")
         scene, precision = presets.configure(scene, pick.knobs), pick.precision
+    from .limits import check_scene
+    problem = check_scene(scene)           # a flag or a preset can make a scene too big to build
+    if problem:
+        raise SceneError(scene.source, None, *problem)
     return scene, precision
 
 

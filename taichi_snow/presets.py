@@ -120,8 +120,3 @@ def pick_for_budget(trade, budget_ms, seed_ms_here):
     if not fits:
         return Pick(min(pts, key=lambda p: p["ms_per_step"]), scale, False)
     return Pick(min(fits, key=lambda p: p["lee_error"]), scale, True)
-
-
-def apply(scene, quality):
-    """The scene with `quality` applied (kept for callers of the old name; use resolve)."""
-    return resolve(scene.replace(quality=quality))

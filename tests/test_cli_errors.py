@@ -134,3 +134,19 @@ def test_help_lists_every_command_and_bench_describes_its_choices():
     assert b.returncode == 0
     for name, text in cli.BENCHES.items():
         assert f"  {name:10s} {text}" in b.stdout
+
+
+def test_a_preset_that_makes_the_scene_too_big_is_a_scene_error_before_allocating(capsys, monkeypatch, tmp_path):
+    """The file fits; `--quality accurate` halves the spacing (8x the air) and no longer does."""
+    from taichi_snow import Scene, limits, presets
+    path = tmp_path / "roomy.yaml"
+    path.write_text("name: roomy\n")
+    as_written = sum(limits.scene_estimate(Scene.load(path)).values())
+    accurate = sum(limits.scene_estimate(presets.resolve(Scene.load(path).replace(quality="accurate"))).values())
+    assert accurate > 4 * as_written
+    monkeypatch.setattr(limits, "available_bytes", lambda: 2 * as_written)
+    assert cli.main(["check", str(path)]) == 0
+    capsys.readouterr()
+    assert cli.main(["simulate", str(path), "--quality", "accurate", "--steps", "1"]) == 2
+    err = one_line(capsys)
+    assert err.startswith(f"{path}: domain.cells: the scene needs about ") and "more than the" in err

@@ -158,7 +158,7 @@ def run(json_path=None, plot_path=None, md_path=None, quick=False, arch="cpu", s
         s2 = Simulation(arch=arch, scene=sized(c, 1000))
         s2.step(warm)
         bf = BruteForce(s2)
-        grid_ms = median_ms(lambda: (s2.air.grid.build(), s2.air.repulsion(s2.dt)))
+        grid_ms = median_ms(lambda: (s2.run_phase("bin r*"), s2.run_phase("repulsion")))
         bf_ms = median_ms(lambda: bf.repulsion(s2.dt))
         brute.append({"air": int(len(s2.layout.air_pos)), "grid_ms": grid_ms, "brute_ms": bf_ms})
         s2.close()

@@ -15,6 +15,7 @@ from .weights import w1, w2
 
 REPULSION_NS = 1000   # per particle and step, ~108 candidates over the half stencil (for serial loops)
 R_FLOOR = 0.05        # stable: pair distances below this many spacings count as this far (w1 finite)
+NEIGHBOURS = 26       # lattice neighbours of a particle within the repulsion's reach (3 x 3 x 3 - 1)
 
 
 @ti.data_oriented

@@ -9,6 +9,8 @@ from dataclasses import dataclass
 import numpy as np
 
 FREE, LAYER, BUILDING, MOVER, WALL = 0, 1, 2, 3, 4
+CLEARANCE = 0.25   # spacings: lattice air this close to a building or a mover particle is dropped
+RESAMPLES = 20     # tries to move a flake that would start inside a building out of it
 PUBLIC_KIND = np.array([0, 1, 2, 3, 1], dtype=np.int32)  # walls are reported as fixed (1)
 
 
@@ -110,7 +112,7 @@ def build(scene) -> Layout:
         # Buildings replace the lattice particles inside (and just around) their boxes.
         blocks = []
         for b in scene.buildings:
-            keep = ~_inside(pos, b.box.min, b.box.max, pad=0.25 * s)
+            keep = ~_inside(pos, b.box.min, b.box.max, pad=CLEARANCE * s)
             pos, kind = pos[keep], kind[keep]
             blocks.append(box_particles(b.box.min, b.box.max, s))
         if blocks:
@@ -136,7 +138,7 @@ def build(scene) -> Layout:
             for a in range(3):
                 if per[a]:
                     dd[:, a] -= size[a] * np.round(dd[:, a] / size[a])
-            close |= (np.einsum("ij,ij->i", dd, dd) < (0.25 * s) ** 2) & (kind == FREE)
+            close |= (np.einsum("ij,ij->i", dd, dd) < (CLEARANCE * s) ** 2) & (kind == FREE)
         pos, kind, mover_id, mover_off = pos[~close], kind[~close], mover_id[~close], mover_off[~close]
         pos = np.concatenate([pos, mp])
         kind = np.concatenate([kind, np.full(len(mp), MOVER, np.int32)])
@@ -163,7 +165,7 @@ def initial_snow(scene, rng) -> np.ndarray:
         lo[1] = 0.0
     n = scene.snow.count
     pts = lo + rng.random((n, 3)) * (hi - lo)
-    for _ in range(20):  # resample flakes that would start inside a building
+    for _ in range(RESAMPLES):  # resample flakes that would start inside a building
         bad = np.zeros(n, bool)
         for b in scene.buildings:
             bad |= _inside(pts, b.box.min, b.box.max)

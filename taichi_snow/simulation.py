@@ -10,7 +10,7 @@ import numpy as np
 import taichi as ti
 
 from . import config, lattice, runtime
-from .air import Air
+from .air import NEIGHBOURS, Air
 from .lattice import PUBLIC_KIND
 from .runtime import fill
 from .movers import Movers
@@ -22,7 +22,6 @@ from .wind import Wind
 
 CFL = 0.2              # stable: the largest displacement in a substep, in spacings (0.5 x 0.4)
 MAX_SUBSTEPS = 4096
-NEIGHBOURS = 26        # stable: lattice neighbours within the repulsion's reach, for omega^2 ~ alpha x 26
 STIFFNESS_LIMIT = 0.5  # stable: omega h (and nu h) kept under this, h the substep
 MIN_COLLISION = 1e-3   # stable: the collision distance floor, in spacings, for the no-tunnelling limit
 CHECKPOINT_VERSION = 1
@@ -96,14 +95,14 @@ class Simulation:
     """
 
     def __init__(self, scene, arch: str = "cpu", precision: str = "f32", seed=None,
-                 watchdog_every: int = READ_EVERY):
+                 watchdog_every: int = READ_EVERY, threads=None):
         if seed is not None:
             scene = scene.replace(seed=int(seed))
         if scene.quality is not None:
             scene = _resolve(scene)
         self.scene = scene
         self.arch_requested = arch
-        runtime.ensure(arch, precision)
+        runtime.ensure(arch, precision, threads)   # threads None: the live runtime's
         self.arch = runtime.current_arch_name()
         self.precision = precision
         self.layout = lattice.build(scene)

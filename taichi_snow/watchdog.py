@@ -45,14 +45,12 @@ class SimulationDiverged(RuntimeError):
         super().__init__(msg)
 
 
-NEIGHBOURS = 26           # lattice neighbours within the repulsion's reach
-
-
 def speed_scales(scene, strength: float = 1.0, alpha=None, b=None) -> dict:
     """The speeds a scene sets, in m/s: each wind's velocity (or force x relax, with its gust,
     times `strength`), each mover's speed, the snow's fall speed (g / (b sigma); with no drag,
     free fall from the top), and the air's wave speed, omega x spacing with omega^2 = alpha x
     NEIGHBOURS (the repulsion's spring). alpha and b: live values, else the scene's."""
+    from .air import NEIGHBOURS
     from .snow import drag_coefficient, still_air_sigma
     out = {}
     for k, w in enumerate(scene.wind):
@@ -101,6 +99,7 @@ class Watchdog:
         self.size = tuple(float(s) + DOMAIN_SLACK for s in sim.scene.domain.size)
         self.failed_step = runtime.field(ti.i32, ())    # the first failing step, NONE if none
         self.first = runtime.field(ti.i32, (2, len(QUANTITIES)))   # [air|snow, quantity] -> lowest index
+        self.worst = runtime.field(float, (2, len(QUANTITIES)))   # in that step: top speed, or distance out
         self.max_speed = runtime.field(float, ())       # the speed bound, m/s
         self.n_air = sim.air.count if sim.air is not None else 0
         self.n_free = sim.air.n_free if sim.air is not None else 0
@@ -127,18 +126,19 @@ class Watchdog:
         for i in range(n):
             p, v = pos[i], vel[i]
             q = -1
+            how_bad = 0.0
             if not finite(p):
                 q = 0
             elif not finite(v):
                 q = 1
             else:
-                inside = True
+                out = 0.0
                 for a in ti.static(range(3)):
-                    inside = inside and -DOMAIN_SLACK <= p[a] <= self.size[a]
-                if not inside:
-                    q = 2
+                    out = ti.max(out, ti.max(-DOMAIN_SLACK - p[a], p[a] - self.size[a]))
+                if out > 0.0:
+                    q, how_bad = 2, out
                 elif i < n_moving and v.norm_sqr() > vmax2:
-                    q = 3
+                    q, how_bad = 3, v.norm()
             # steps only grow, and one launch is one step: so only the first failing step records
             if q >= 0 and step <= self.failed_step[None]:
                 ti.atomic_min(self.failed_step[None], step)
@@ -146,6 +146,7 @@ class Watchdog:
                 if ti.static(flakes):                 # by original index: the slots move in sorts
                     index = self.sim.snow.id[i]
                 ti.atomic_min(self.first[who, q], index)
+                ti.atomic_max(self.worst[who, q], how_bad)
 
     @ti.func
     def scan(self, t, dt, sub, step):
@@ -181,12 +182,12 @@ class Watchdog:
                     slot = int(np.flatnonzero(self.sim.snow.order() == index)[0])
                 else:
                     kind = KINDS[int(self.sim.layout.air_kind[index])]
-                field_p = self.air.pos if who == 0 else self.sim.snow.pos
-                field_v = self.air.vel if who == 0 else self.sim.snow.vel
+                worst = float(self.worst[who, q])
                 value = None
                 if q == 2:
-                    value = np.round(field_p[slot].to_numpy(), 3).tolist()
+                    field_p = self.air.pos if who == 0 else self.sim.snow.pos
+                    value = (f"up to {worst:.3g} m out in step {step}; now at "
+                             f"{np.round(field_p[slot].to_numpy(), 3).tolist()}")
                 elif q == 3:
-                    value = (f"{float(np.linalg.norm(field_v[slot].to_numpy())):.4g} m/s, "
-                             f"bound {self.bound:.4g} m/s")
+                    value = f"up to {worst:.4g} m/s in step {step}; bound {self.bound:.4g} m/s"
                 raise SimulationDiverged(step, kind, index, QUANTITIES[q], value)

@@ -4,15 +4,19 @@
 finite or raise SimulationDiverged, never return NaN silently.
 """
 import copy
+from pathlib import Path
+from types import SimpleNamespace
 
 import numpy as np
 import pytest
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
-from taichi_snow import Scene, Simulation
-from taichi_snow.watchdog import SimulationDiverged
+from taichi_snow import Scene, SceneError, Simulation
+from taichi_snow.snow import GRAVITY, still_air_sigma
+from taichi_snow.watchdog import SPEED_FLOOR, SimulationDiverged, speed_bound
 
+SCENES = Path(__file__).resolve().parents[1] / "taichi_snow" / "scenes"
 BASE = {
     "name": "extreme", "seed": 5,
     "snow": {"count": 300},
@@ -71,7 +75,22 @@ def run_case(spec, steps, special, integrator):
     return sc, sim, before
 
 
-def assert_sound(sc, sim, before):
+# Respawn counts that each case must give exactly (ground, collision), or None where the run
+# decides; every case also checks that no flake respawned more often than once a substep.
+COUNTS = {
+    # every flake starts, and respawns, inside the building: each respawns in every substep
+    # (at the ground, where a flake of the initial column starts just above it and falls through)
+    "spawn inside a building": lambda sim: (None, None),
+    # the building covers the floor: a flake meets it before the ground, always
+    "building over the whole floor": lambda sim: (0, None),
+    "0 snow": lambda sim: (0, 0),
+    # nothing solid in the domain: nothing to collide with
+    "1 air particle": lambda sim: (None, 0),
+    "large domain, few particles": lambda sim: (None, 0),
+}
+
+
+def assert_sound(sc, sim, before, case=None):
     after = sim.snapshot()
     st_ = sim.stats()
     assert st_["finite"]
@@ -81,14 +100,23 @@ def assert_sound(sc, sim, before):
     size = sc.domain.size
     for p in (after["air_pos"], after["snow_pos"]):
         assert np.all(p >= 0) and np.all(p <= size + 1e-4)
-    assert st_["snow_respawned_ground"] >= 0 and st_["snow_respawned_collision"] >= 0
+    counts = (st_["snow_respawned_ground"], st_["snow_respawned_collision"])
+    assert sum(counts) <= sim.snow.count * sim.substeps_taken
+    if case in COUNTS:
+        for got, want in zip(counts, COUNTS[case](sim)):
+            if want is not None:
+                assert got == want, (case, counts)
+    if case == "building over the whole floor":
+        assert counts[1] > 0
+    if case == "spawn inside a building":
+        assert sum(counts) == sim.snow.count * sim.substeps_taken and counts[0] < 0.05 * sum(counts)
 
 
 @pytest.mark.parametrize("case", sorted(CASES))
 def test_stable_survives(case):
     spec, steps, special = CASES[case]
     sc, sim, before = run_case(spec, steps, special, "stable")
-    assert_sound(sc, sim, before)
+    assert_sound(sc, sim, before, case)
 
 
 @pytest.mark.parametrize("case", sorted(CASES))
@@ -117,6 +145,75 @@ def test_injected_nan_is_caught_despite_fast_math():
     with pytest.raises(SimulationDiverged) as e:
         sim.watchdog.check()
     assert e.value.index == 3 and e.value.quantity == "position"
+
+
+def test_ground_respawns_are_the_flakes_that_crossed_the_ground():
+    """With no air (jitter 0) every flake falls at exactly g / (b sigma); those starting below
+    that fall's depth cross y = 0 once (the spawn box is high, so a respawned flake does not reach
+    the ground again): the count is known before the run."""
+    d = {"name": "count", "seed": 2, "time": {"dt": 0.05, "integrator": "paper"},
+         "air": {"model": "none", "jitter": 0.0},
+         "snow": {"count": 400, "fall_speed": 2.0, "spawn": {"min": [0, 24, 0], "max": [52, 32, 52]}}}
+    sc = Scene.from_dict(d)
+    steps = 40
+    with Simulation(sc) as sim:
+        y0 = sim.snapshot()["snow_pos"][:, 1]
+        depth = steps * sc.time.dt * 2.0            # 4 m
+        sure, edge = y0 < depth - 1e-3, np.abs(y0 - depth) <= 1e-3
+        sim.step(steps)
+        st_ = sim.stats()
+        assert 30 < sure.sum() <= st_["snow_respawned_ground"] <= sure.sum() + edge.sum()
+        assert st_["snow_respawned_collision"] == 0
+        assert GRAVITY / (float(sim.snow.b[None]) * still_air_sigma(sc)) == pytest.approx(2.0, rel=1e-6)
+
+
+def test_a_blown_up_paper_run_raises_at_its_first_step():
+    """paper at dt = 2 s on the calm scene: finite, but the air races at 1000 m/s and more; the
+    watchdog names the first step past the scene's speed bound, not a later one."""
+    sc = Scene.load(SCENES / "calm.yaml").replace(**{"time.dt": 2.0, "time.integrator": "paper"})
+    bound = speed_bound(sc)
+    assert SPEED_FLOOR <= bound < 1000.0
+    with pytest.raises(SimulationDiverged) as e:
+        with Simulation(sc) as sim:
+            sim.step(500)
+    first = e.value.step
+    assert e.value.quantity in ("speed", "velocity", "position", "position outside the domain")
+    assert sim.steps_done - first < 16                  # read at most 15 steps late
+    # the same run, read every step: it fails at the same first step, and was fine before it
+    with Simulation(sc, watchdog_every=1) as again:
+        again.step(first - 1)
+        vmax = max(again.air.max_speed(), again.snow.max_speed())
+        assert vmax <= bound
+        with pytest.raises(SimulationDiverged) as e2:
+            again.step(1)
+    assert e2.value.step == first
+
+
+def with_max_speed(d, vmax):
+    """The scene with `watchdog.max_speed: vmax` (set on the Scene where the key is not read yet)."""
+    try:
+        return Scene.from_dict({**d, "watchdog": {"max_speed": vmax}})
+    except SceneError:
+        sc = Scene.from_dict(d)
+        sc.watchdog = SimpleNamespace(max_speed=vmax)
+        return sc
+
+
+def test_max_speed_key_overrides_the_derived_bound():
+    d = copy.deepcopy(BASE)
+    d["time"] = {"integrator": "stable"}
+    d["wind"] = [{"type": "global", "force": [-20, 0, 0], "fraction": 1.0}]   # accelerates without end
+    # 10 x the largest scale: the air's wave speed sqrt(alpha x 26) x spacing (28.8 m/s) beats the
+    # wind's force x relax (20 m/s) and the mover (8 m/s)
+    assert speed_bound(Scene.from_dict(d)) == pytest.approx(10 * np.sqrt(2.0 * 26) * 4.0)
+    with Simulation(Scene.from_dict(d)) as sim:
+        sim.step(48)                                   # 2 s: 40 m/s at most, under the bound
+    sc = with_max_speed(d, 5.0)
+    assert speed_bound(sc) == 5.0
+    with Simulation(sc) as sim:
+        with pytest.raises(SimulationDiverged) as e:
+            sim.step(48)
+    assert e.value.quantity == "speed" and e.value.kind == "free air" and 5 <= e.value.step <= 8
 
 
 def test_fast_mover_does_not_tunnel_through_snow():

@@ -12,10 +12,78 @@ from taichi_snow.snow import GRAVITY, SORT_EVERY, Snow, drag_coefficient, still_
 from taichi_snow.bench.trade import sample as run_snapshots  # noqa: E402  (warm steps, n snapshots, every)
 
 
+def test_still_air_sigma_is_the_mean_weight_sum_over_the_lattice(scene_path):
+    """b is set from fall_speed through sigma = n pi re^3 / 3, the mean of sum_j w2 around a point
+    of the lattice: measured here over the real lattice at random points, in NumPy."""
+    scene = Scene.load(scene_path("calm"))
+    with Simulation(scene) as sim:
+        air = sim.snapshot()["air_pos"]
+    re = scene.snow.reach * scene.domain.spacing
+    size = scene.domain.size
+    rng = np.random.default_rng(1)
+    pts = rng.uniform([0, 8, 0], [size[0], 24, size[2]], (4000, 3))    # away from the fixed layers
+    d = air[None, :, :] - pts[:, None, :]
+    d[..., [0, 2]] -= size[[0, 2]] * np.round(d[..., [0, 2]] / size[[0, 2]])
+    r = np.linalg.norm(d, axis=2)
+    sums = np.where(r <= re, (re - r) / re, 0.0).sum(axis=1)
+    assert sums.mean() == pytest.approx(still_air_sigma(scene), rel=0.03)
+    assert drag_coefficient(scene) == pytest.approx(GRAVITY / (scene.snow.fall_speed * sums.mean()), rel=0.03)
+
+
+def foil(integrator, drag, dt, count=20):
+    """Snow in still air of the lattice's mean density (air: none, no jitter): sum w2 = sigma for
+    every flake, so the drag (2.11) has a closed form."""
+    return Scene.from_dict({"name": "foil", "time": {"dt": dt, "integrator": integrator},
+                            "air": {"model": "none", "jitter": 0.0},
+                            "snow": {"count": count, "drag": drag, "initial": "spawn",
+                                     "spawn": {"min": [10, 28, 10], "max": [40, 31, 40]}}})
+
+
+def test_stable_drag_is_the_closed_form():
+    """u(t) = u_air + (u0 - u_air) e^{-kt} + g (1 - e^{-kt}) / k, k = b sigma, u_air = 0:
+    the stable integrator matches it at every step (f32); paper's first-order error is larger."""
+    b, dt, steps = 4.0, 0.1, 12
+    errors = {}
+    for integrator in ("stable", "paper"):
+        scene = foil(integrator, b, dt)
+        k = b * still_air_sigma(scene)
+        with Simulation(scene) as sim:
+            snap = sim.snapshot()
+            u0 = np.array([1.5, 0.8, -0.6])
+            snap["snow_vel"][:] = u0
+            sim.restore(snap)
+            worst = 0.0
+            for n in range(1, steps + 1):
+                sim.step(1)
+                t = n * dt
+                want = u0 * np.exp(-k * t) + np.array([0, -GRAVITY, 0]) * (1 - np.exp(-k * t)) / k
+                got = sim.snapshot()["snow_vel"]
+                worst = max(worst, np.abs(got - want).max() / np.abs(want).max())
+            errors[integrator] = worst
+            assert sim.stats()["snow_respawned_ground"] == 0
+    assert errors["stable"] < 2e-6
+    assert errors["paper"] > 1e-2
+
+
+@pytest.mark.parametrize("x, grows", [(1.9, False), (2.1, True)])
+def test_paper_drag_overshoots_past_b_sigma_dt_2(x, grows):
+    """(2.11) explicit: a velocity off the air's, e, becomes (1 - b sum w2 dt) e each step: it
+    decays in alternating sign below b sum w2 dt = 2 and grows above it."""
+    dt = 1 / 24
+    sigma = still_air_sigma(foil("paper", 1.0, dt))
+    scene = foil("paper", x / (sigma * dt), dt)
+    with Simulation(scene) as sim:
+        snap = sim.snapshot()
+        snap["snow_vel"][:, 0] = 0.1                       # horizontal: no gravity along x
+        sim.restore(snap)
+        sim.step(20)
+        ux = sim.snapshot()["snow_vel"][:, 0]
+    assert ux == pytest.approx(0.1 * (1 - x) ** 20, rel=1e-3)
+    assert (np.abs(ux) > 0.1).all() == grows and (np.abs(ux) < 0.1).all() != grows
+
+
 def test_calm_fall_speed_matches_analytic(scene_path):
     scene = Scene.load(scene_path("calm"))
-    b, sigma = drag_coefficient(scene), still_air_sigma(scene)
-    assert GRAVITY / (b * sigma) == pytest.approx(scene.snow.fall_speed)   # b is set from it
     snaps = run_snapshots(Simulation(scene), 240, 20, 12)
     v = np.mean([metrics.fall_speed(s, 8.0, 24.0) for s in snaps])
     assert v == pytest.approx(scene.snow.fall_speed, rel=0.10)

@@ -42,13 +42,13 @@ print(json.dumps(err))
 
 SCENES = {
     "building with wind and reaction": {
-        "name": "ref", "seed": 3, "snow": {"count": 400, "reaction": 0.2},
+        "name": "ref", "seed": 3, "time": {"integrator": "paper"}, "snow": {"count": 400, "reaction": 0.2},
         "wind": [{"type": "global", "velocity": [-4, 0, 0], "relax": 1.0, "fraction": 0.3},
                  {"type": "local", "box": {"min": [10, 4, 10], "max": [30, 20, 30]}, "force": [0, 0, 2],
                   "gust": {"period": 3.0, "amplitude": 0.5}}],
         "buildings": [{"box": {"min": [24, 0, 16], "max": [28, 20, 36]}}]},
     "mover, viscosity, walls": {
-        "name": "ref2", "seed": 4, "domain": {"sides": "walls"}, "air": {"viscosity": 1.5},
+        "name": "ref2", "seed": 4, "time": {"integrator": "paper"}, "domain": {"sides": "walls"}, "air": {"viscosity": 1.5},
         "snow": {"count": 300}, "movers": [{"path": [[6, 12, 8], [46, 12, 40]], "speed": 6.0, "radius": 4.0}]},
 }
 

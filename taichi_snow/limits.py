@@ -85,6 +85,22 @@ def estimate(cells, spacing, sides="periodic", air_model="particles", air_reach=
     return parts
 
 
+def counts(cells, spacing, sides="periodic", air_model="particles", air_reach=2.0, snow_count=1000,
+           snow_reach=1.0, collision_distance=None, extra_air=0) -> dict:
+    """The counts the kernels index with 32-bit ints, for ``check``: {key: (n, bound, what)}."""
+    out = {"snow.count": (snow_count, MAX_PARTICLES, "flakes")}
+    if air_model == "particles":
+        size = [c * spacing for c in cells]
+        periodic = (sides == "periodic", False, sides == "periodic")
+        cd = 0.5 * spacing if collision_distance is None else collision_distance
+        out["domain.cells"] = (math.prod(cells) + extra_air, MAX_PARTICLES, "air particles")
+        out["air.reach"] = (grid_cells(size, air_reach * spacing, periodic), MAX_CELLS,
+                            "grid cells (air.reach * domain.spacing per cell)")
+        out["snow.reach"] = (grid_cells(size, max(snow_reach * spacing, cd), periodic), MAX_CELLS,
+                             "grid cells (snow.reach * domain.spacing per cell)")
+    return out
+
+
 def check(parts: dict, counts: dict, memory: int | None = None):
     """(key, reason) for the first size that is too big, else None: the memory first, then the
     stated bounds. ``counts`` maps a key to (number, bound, what) for the stated upper bounds, e.g.
@@ -104,18 +120,23 @@ def check(parts: dict, counts: dict, memory: int | None = None):
     return None
 
 
-def scene_estimate(scene) -> dict:
-    """``estimate`` for a Scene object (for callers that change a scene after it was loaded,
-    e.g. a quality preset that halves the spacing)."""
+def scene_sizes(scene) -> dict:
+    """The arguments of ``estimate`` and ``counts`` for a Scene object."""
     d, s = scene.domain, scene.snow
     extra = sum(box_particles(b.box.min, b.box.max, d.spacing) for b in scene.buildings)
     extra += sum(sphere_particles(m.radius, d.spacing) for m in scene.movers)
-    return estimate(d.cells, d.spacing, d.sides, scene.air.model, scene.air.reach, s.count, s.reach,
-                    s.collision_distance, extra)
+    return dict(cells=d.cells, spacing=d.spacing, sides=d.sides, air_model=scene.air.model,
+                air_reach=scene.air.reach, snow_count=s.count, snow_reach=s.reach,
+                collision_distance=s.collision_distance, extra_air=extra)
+
+
+def scene_estimate(scene) -> dict:
+    """``estimate`` for a Scene object."""
+    return estimate(**scene_sizes(scene))
 
 
 def check_scene(scene):
     """``check`` for a Scene object: (key, reason) or None. For a scene changed after loading
-    (Scene.load has already checked the file as written)."""
-    counts = {"snow.count": (scene.snow.count, MAX_PARTICLES, "flakes")}
-    return check(scene_estimate(scene), counts)
+    (e.g. by a quality preset that makes the spacing finer); Scene.load has checked the file."""
+    args = scene_sizes(scene)
+    return check(estimate(**args), counts(**args))

@@ -123,3 +123,16 @@ def test_check_scene_for_a_scene_changed_after_loading():
     assert key == "snow.count" and "this machine has" in reason
     key, _ = limits.check_scene(s.replace(**{"domain.cells": (10000, 1000, 10000)}))   # e.g. a finer preset
     assert key == "domain.cells"
+
+
+@pytest.mark.parametrize("data, key", [
+    ({"snow": {"count": 2**31}}, "snow.count"),
+    ({"domain": {"cells": [2**11, 2**10, 2**10]}}, "domain.cells"),
+    ({"air": {"reach": 1e-4}}, "air.reach"),
+    ({"snow": {"reach": 1e-4, "collision_distance": 0}}, "snow.reach"),
+])
+def test_32_bit_bounds_on_a_machine_with_memory_to_spare(monkeypatch, data, key):
+    monkeypatch.setattr(limits, "available_bytes", lambda: 2**80)
+    with pytest.raises(SceneError) as info:
+        Scene.from_dict({"name": "huge", **data})
+    assert info.value.key == key and "the kernels can index (32-bit)" in info.value.reason

@@ -347,19 +347,9 @@ def sizes(s, ctx):
     d, snow, sp = s["domain"], s["snow"], s["domain"]["spacing"]
     extra = sum(limits.box_particles(b["box"]["min"], b["box"]["max"], sp) for b in s["buildings"])
     extra += sum(limits.sphere_particles(m["radius"], sp) for m in s["movers"])
-    air = s["air"]["model"] == "particles"
-    parts = limits.estimate(d["cells"], sp, d["sides"], s["air"]["model"], s["air"]["reach"], snow["count"],
-                            snow["reach"], snow["collision_distance"], extra)
-    counts = {"snow.count": (snow["count"], limits.MAX_PARTICLES, "flakes")}
-    if air:
-        size = domain_size(d)
-        periodic = (d["sides"] == "periodic", False, d["sides"] == "periodic")
-        cd = 0.5 * sp if snow["collision_distance"] is None else snow["collision_distance"]
-        counts["domain.cells"] = (math.prod(d["cells"]) + extra, limits.MAX_PARTICLES, "air particles")
-        counts["air.reach"] = (limits.grid_cells(size, s["air"]["reach"] * sp, periodic), limits.MAX_CELLS,
-                               "grid cells (air.reach * domain.spacing per cell)")
-        counts["snow.reach"] = (limits.grid_cells(size, max(snow["reach"] * sp, cd), periodic), limits.MAX_CELLS,
-                                "grid cells (snow.reach * domain.spacing per cell)")
-    bad = limits.check(parts, counts)
+    args = dict(cells=d["cells"], spacing=sp, sides=d["sides"], air_model=s["air"]["model"],
+                air_reach=s["air"]["reach"], snow_count=snow["count"], snow_reach=snow["reach"],
+                collision_distance=snow["collision_distance"], extra_air=extra)
+    bad = limits.check(limits.estimate(**args), limits.counts(**args))
     if bad is not None:
         ctx.fail(*bad)

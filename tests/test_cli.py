@@ -1,6 +1,7 @@
 """The command line as a user meets it: summaries, JSON, and one-line errors with exit code 2."""
 import json
 import os
+import re
 import subprocess
 import sys
 
@@ -18,9 +19,13 @@ def cli(*args, timeout=600, cwd=ROOT, env=None):
                           capture_output=True, text=True, timeout=timeout, env=env)
 
 
+TAICHI_LOG = re.compile(r"^\[Taichi\] Starting on arch|^\[[DIWE] \d\d/\d\d/\d\d ")   # Taichi's own notices
+
+
 def errors(r):
-    """stderr's lines, less Taichi's own `[Taichi] Starting on arch=...` notice."""
-    return [x for x in r.stderr.splitlines() if x.strip() and not x.startswith("[Taichi] Starting on arch")]
+    """stderr's lines, less Taichi's own: its start notice and its logger's lines (e.g. the offline
+    cache's lock warning when several processes compile at once)."""
+    return [x for x in r.stderr.splitlines() if x.strip() and not TAICHI_LOG.match(x)]
 
 
 @pytest.mark.parametrize("name", ["calm", "global_wind", "local_wind", "building", "mover", "sealed"])

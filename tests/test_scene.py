@@ -333,7 +333,8 @@ DOMAIN = [
      "movers[0].radius", "reaches x = -1, outside the domain [0, 52] (the x faces are closed)"),
     # buildings and spawn (the spawn box must leave room for snow)
     ("buildings:\n  - {box: {min: [0, 0, 0], max: [60, 8, 52]}}\n", 3, "buildings[0].box.max", "x = 60 is outside"),
-    ("snow:\n  spawn: {min: [25, 2, 20], max: [27, 18, 30]}\nbuildings:\n  - {box: {min: [24, 0, 16], max: [28, 20, 36]}}\n",
+    ("snow:\n  spawn: {min: [25, 2, 20], max: [27, 18, 30]}\n"
+     "buildings:\n  - {box: {min: [24, 0, 16], max: [28, 20, 36]}}\n",
      3, "snow.spawn", "wholly inside buildings[0]"),
     ("buildings:\n  - {box: {min: [0, 24, 0], max: [52, 32, 52]}}\n", 1, "snow.spawn", "wholly inside buildings[0]"),
     # local wind regions must overlap the domain
@@ -369,7 +370,8 @@ def test_checked_against_the_domain(tmp_path, text, line, key, reason):
     "domain: {sides: walls}\nmovers:\n  - {path: [[4, 4, 4], [48, 28, 48]], speed: 2, radius: 4}\n",
     "wind:\n  - {type: local, force: [1, 0, 0], box: {min: [-10, -10, -10], max: [0.5, 100, 100]}}\n",  # overlaps
     "wind:\n  - {type: local, force: [1, 0, 0], sphere: {center: [-5, 10, 10], radius: 5.5}}\n",
-    "snow: {spawn: {min: [20, 2, 20], max: [27, 18, 30]}}\nbuildings:\n  - {box: {min: [24, 0, 16], max: [28, 20, 36]}}\n",
+    "snow: {spawn: {min: [20, 2, 20], max: [27, 18, 30]}}\n"
+    "buildings:\n  - {box: {min: [24, 0, 16], max: [28, 20, 36]}}\n",           # spawn partly inside
     "buildings:\n  - {box: {min: [0, 0, 0], max: [52, 8, 52]}}\n",                   # over the whole floor
     "camera: {position: [26, 60, 27], lookat: [26, 12, 26]}\n",                     # steep but not vertical
 ])

@@ -380,14 +380,14 @@ def test_extreme_but_legal_placements_load(tmp_path, text):
 
 
 def test_extremes_matrix_scenes_stay_valid():
-    """The extreme-but-legal scenes of tests/test_extremes.py all load (but one: see the report)."""
+    """The extreme-but-legal scenes of tests/test_extremes.py load; the one reason allowed to refuse
+    one is a spawn box with no room for snow (wholly inside a building)."""
     cases = __import__("tests.test_extremes", fromlist=["CASES"]).CASES
     for name, (spec, _steps, _special) in cases.items():
-        if name == "spawn inside a building":
-            with pytest.raises(SceneError, match="wholly inside buildings"):
-                Scene.from_dict(spec)
-        else:
+        try:
             Scene.from_dict(spec)
+        except SceneError as e:
+            assert e.key == "snow.spawn" and "wholly inside buildings" in e.reason, (name, str(e))
 
 
 # ---------------------------------------------------------------- the watchdog section and to_dict

@@ -188,3 +188,14 @@ def test_vulkan_backend_runs_the_gpu_code_paths_and_agrees_with_the_cpu():
     for k in ("snow_respawned_ground", "snow_respawned_collision"):
         assert vk[k] == pytest.approx(cpu[k], rel=0.1, abs=3)
     assert vk["air_max_speed"] == pytest.approx(cpu["air_max_speed"], rel=0.1)
+
+
+def test_the_shipped_trade_table_is_the_one_bench_trade_md_shows(tmp_path):
+    """taichi_snow/data/trade.json (read by --budget-ms) and bench/trade.md are one measurement: the
+    bench's own writers reproduce the committed table from the shipped JSON, and its plot draws."""
+    from taichi_snow.bench import trade
+    from taichi_snow.presets import load_trade
+    table = load_trade()
+    assert trade.markdown(table) == (ROOT / "bench" / "trade.md").read_text()
+    trade.plot(table, tmp_path / "t.png")
+    assert (tmp_path / "t.png").read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"

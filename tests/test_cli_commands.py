@@ -3,6 +3,8 @@ demo that never overwrites a tracked file, playback speed handed to the window, 
 import hashlib
 import json
 import os
+import subprocess
+import sys
 
 from taichi_snow import cli, data
 
@@ -93,3 +95,17 @@ def test_progress_shows_on_a_terminal_or_for_a_long_run(monkeypatch):
         monkeypatch.setattr(cli.sys.stderr, "isatty", lambda: tty)
         args.json = json_out
         assert cli._progress(args, steps) is shown
+
+
+def test_help_scenes_check_and_bad_flags_answer_without_starting_taichi(tmp_path):
+    """The package's names load on first use, so these answer in a fraction of Taichi's start-up."""
+    code = ("import contextlib, io, sys\nfrom taichi_snow import cli\n"
+            "for argv in (['scenes'], ['check', 'calm'], ['simulate', 'calm', '--steps', '-3'], ['check', 'nope']):\n"
+            "    with contextlib.redirect_stdout(io.StringIO()), contextlib.redirect_stderr(io.StringIO()):\n"
+            "        print(argv, cli.main(argv), file=sys.__stdout__)\n"
+            "print('taichi' in sys.modules)\n")
+    r = subprocess.run([sys.executable, "-c", code], cwd=tmp_path, capture_output=True, text=True, timeout=120)
+    assert r.returncode == 0, r.stderr
+    assert r.stdout.split("\n")[-2] == "False" and r.stdout.count(" 0\n") == 2 and r.stdout.count(" 2\n") == 2
+    from taichi_snow import Simulation, SimulationDiverged       # the names still import as before
+    assert Simulation.__module__ == "taichi_snow.simulation" and SimulationDiverged.__name__ == "SimulationDiverged"

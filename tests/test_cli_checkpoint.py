@@ -44,6 +44,7 @@ def test_resume_refuses_another_scene_and_scene_flags(tmp_path):
     assert r.returncode == 2 and errors(r) == [f"taichi-snow: --resume: {state} continues scene 'calm', not 'building'"]
     r = cli("simulate", "calm", "--steps", 2, "--resume", state, "--quality", "fast")
     assert r.returncode == 2
-    assert r.stderr.strip() == "taichi-snow: --quality: cannot be combined with --resume (the checkpoint fixes the scene)"
+    assert r.stderr.strip() == ("taichi-snow: --quality: cannot be combined with --resume "
+                                "(the checkpoint fixes the scene)")
     r = cli("simulate", "calm", "--steps", 2, "--resume", tmp_path / "missing.npz")
     assert r.returncode == 2 and r.stderr.strip() == f"taichi-snow: --resume: {tmp_path / 'missing.npz'}: no such file"

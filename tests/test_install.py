@@ -36,7 +36,8 @@ def test_wheel_installs_into_a_fresh_venv_and_runs_shipped_scenes_by_name(tmp_pa
             shutil.copy(p, src / name)
     run([sys.executable, "-m", "pip", "wheel", ".", "--no-deps", "--no-build-isolation", "-q", "-w", wheels], src)
     wheel = next(wheels.glob("taichi_snow-*.whl"))
-    run([sys.executable, "-m", "venv", "--system-site-packages", "--without-pip", venv], tmp_path)   # no ensurepip needed
+    # --without-pip: no ensurepip needed (Debian's python lacks it); this pip installs into the venv
+    run([sys.executable, "-m", "venv", "--system-site-packages", "--without-pip", venv], tmp_path)
     py, exe = venv / "bin" / "python", venv / "bin" / "taichi-snow"
     run([sys.executable, "-m", "pip", "--python", py, "install", "-q", "--no-deps", "--no-index", wheel], tmp_path)
     work.mkdir()

@@ -2,7 +2,6 @@
 and the physics (everything below the command line, the benches and the rendering) never imports
 those layers. Every import counts, also those inside functions: a lazy import is still a dependency."""
 import ast
-from pathlib import Path
 
 from conftest import ROOT
 

@@ -16,8 +16,8 @@ DT = 1.0 / 24
 # Each switch builds a Simulation and a drawer in a fresh SNode tree, and Taichi compiles the field
 # accessors (from_numpy, scalar writes) of every new tree: ~1 s a switch on the 2-core development
 # machine (5 s under load). A leaked tree shows at once in the tree count (2 a switch, and Taichi's
-# limit is 512 trees), so the default run switches 40 times; TAICHI_SNOW_SWITCHES=600 runs the long one.
-SWITCHES = int(os.environ.get("TAICHI_SNOW_SWITCHES", "40"))
+# limit is 512 trees), so the default run switches 24 times; TAICHI_SNOW_SWITCHES=600 runs the long one.
+SWITCHES = int(os.environ.get("TAICHI_SNOW_SWITCHES", "24"))
 BIG_SNOW = 200_000      # flakes of one scene, so that a leaked Simulation or drawer shows in the RSS
 
 

@@ -8,13 +8,23 @@ import time
 import imageio.v2 as imageio
 import numpy as np
 import pytest
+import taichi as ti
 
 from conftest import ROOT
 from taichi_snow import Scene, Simulation
-from taichi_snow.camera import Camera
-from taichi_snow.render import vulkan_available
+from taichi_snow.render import VIDEO_EXTS, Camera, RenderOptions, palette, render_run, video_writer, vulkan_available
 
-needs_vulkan = pytest.mark.skipif(not vulkan_available(), reason="no Vulkan device (apt-get install mesa-vulkan-drivers)")
+IN_CI = os.environ.get("CI") == "true"
+
+
+def require(ok, what):
+    """Skip for want of `what`; in CI (CI=true), which installs it, fail instead."""
+    if not ok:
+        (pytest.fail if IN_CI else pytest.skip)(f"{what} is missing" + (" in CI, which installs it" if IN_CI else ""))
+
+
+def require_vulkan():
+    require(vulkan_available(), "a Vulkan device (apt-get install mesa-vulkan-drivers)")
 
 
 def cli(*args, env=None, timeout=900):
@@ -51,28 +61,66 @@ def white_pixels(img):
     return int(np.all(np.asarray(img)[..., :3] > 225, axis=-1).sum())
 
 
-@needs_vulkan
-def test_ggui_headless_renders_the_building():
-    from taichi_snow.canvas import RenderOptions
-    from taichi_snow.ggui_view import BUILDING_COLOR, HeadlessGGUI
-    scene = Scene.load(ROOT / "taichi_snow" / "scenes" / "building.yaml")
-    sim = Simulation(scene)
-    sim.step(24)
-    cam = Camera.for_scene(scene)
+def colour_share(img, cam, points, colour, tol=0.2):
+    """Share of the projected points whose pixel is within tol of colour (0..1 RGB), any brightness
+    from 0.6x to 1.15x (GGUI lights surfaces)."""
+    h, w = img.shape[:2]
+    x, y, z = cam.project(np.asarray(points, float), w, h)
+    assert np.all(z > 0) and np.all((0 <= x) & (x < w) & (0 <= y) & (y < h))
+    px = img[y.astype(int), x.astype(int)].astype(float) / 255
+    c = np.asarray(colour, float)
+    ok = [any(np.abs(p - c * s).max() < tol for s in np.linspace(0.6, 1.15, 12)) for p in px]
+    return float(np.mean(ok))
+
+
+def test_ggui_headless_draws_what_the_canvas_draws():
+    """The building scene: the block in brick; the mover scene: the mover's sphere in orange at the
+    canvas's radius; the ground visible under the domain; a headless GGUI renderer frees its fields."""
+    require_vulkan()
+    from taichi_snow.render.ggui import HeadlessGGUI
     r = HeadlessGGUI(640, 360)
     try:
-        img = r.render(sim, cam, RenderOptions())
+        scene = Scene.load(ROOT / "taichi_snow" / "scenes" / "building.yaml")
+        sim = Simulation(scene)
+        sim.step(24)
+        cam = Camera.for_scene(scene)
+        img = r.render(sim, cam, RenderOptions(snow_size=0.05))
+        assert img.shape == (360, 640, 3) and not_blank(img)
+        assert building_pixels(img, scene, cam, palette.BUILDING) > 0.5
+        size = scene.domain.size
+        ground = [[u * size[0], 0.0, v * size[2]] for u in (0.55, 0.7, 0.85) for v in (0.1, 0.5, 0.9)]
+        assert colour_share(img, cam, ground, palette.GROUND, tol=0.12) > 0.7      # the footprint's ground
+        sky = (img[:10].reshape(-1, 3).astype(float) / 255).mean(0)
+        assert np.abs(sky - palette.SKY_FLAT).max() < 0.03
+        sim.close()
+
+        scene = Scene.load(ROOT / "taichi_snow" / "scenes" / "mover.yaml")
+        sim = Simulation(scene)
+        sim.step(12)
+        cam = Camera.for_scene(scene)
+        img = r.render(sim, cam, RenderOptions(snow_size=0.05))
+        snap = sim.snapshot()
+        centre = snap["air_pos"][snap["air_kind"] == 3][0]
+        radius = scene.snow.reach * scene.domain.spacing
+        r_, u_, _ = cam.basis()
+        inside = [centre + 0.5 * radius * (a * r_ + b * u_) for a in (-1, 0, 1) for b in (-1, 0, 1)]
+        assert colour_share(img, cam, inside, palette.MOVER) > 0.8               # a sphere, orange
+        outside = [centre + 1.6 * radius * (a * r_ + b * u_) for a, b in ((1, 0), (-1, 0), (0, 1), (0, -1))]
+        assert colour_share(img, cam, outside, palette.MOVER) < 0.3               # of the canvas's radius
+        trees = ti.lang.impl.get_runtime().prog.get_snode_tree_size()
+        for _ in range(3):                                                      # a new sim: the old drawer goes
+            sim.close()
+            sim = Simulation(scene)
+            r.render(sim, cam, RenderOptions())
+        assert ti.lang.impl.get_runtime().prog.get_snode_tree_size() <= trees + 1
+        sim.close()
     finally:
         r.close()
-    assert img.shape == (360, 640, 3) and not_blank(img)
-    assert white_pixels(img) > 50
-    assert building_pixels(img, scene, cam, BUILDING_COLOR) > 0.5
 
 
 @pytest.fixture(scope="module")
 def xvfb():
-    if shutil.which("Xvfb") is None:
-        pytest.skip("Xvfb is not installed (apt-get install xvfb)")
+    require(shutil.which("Xvfb") is not None, "Xvfb (apt-get install xvfb)")
     display = ":97"
     proc = subprocess.Popen(["Xvfb", display, "-screen", "0", "1600x900x24", "-nolisten", "tcp"],
                             stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
@@ -82,8 +130,8 @@ def xvfb():
     proc.wait(timeout=10)
 
 
-@needs_vulkan
 def test_window_runs_and_saves_a_screenshot(xvfb, tmp_path):
+    require_vulkan()
     shot = tmp_path / "window.png"
     env = dict(os.environ, DISPLAY=xvfb)
     r = cli("run", "taichi_snow/scenes/building.yaml", "--max-frames", 30, "--screenshot", shot, "--size", "640x360", env=env)
@@ -101,9 +149,11 @@ def test_no_display_takes_the_headless_path(tmp_path):
     assert not_blank(imageio.imread(shot))
 
 
-@pytest.mark.parametrize("renderer", ["canvas", pytest.param("ggui", marks=needs_vulkan)])
+@pytest.mark.parametrize("renderer", ["canvas", "ggui"])
 @pytest.mark.parametrize("ext", ["gif", "mp4"])
 def test_video_has_n_frames(tmp_path, renderer, ext):
+    if renderer == "ggui":
+        require_vulkan()
     video, png = tmp_path / f"v.{ext}", tmp_path / "last.png"
     r = cli("render", "taichi_snow/scenes/mover.yaml", "--frames", 12, "--every", 3, "--video", video, "--out", png,
             "--renderer", renderer, "--size", "160x96")
@@ -126,3 +176,32 @@ def test_export_ply_and_npz(tmp_path):
     assert "element vertex 1000" in head and "property float vx" in head and "property int kind" in head
     z = np.load(tmp_path / "npz" / "frame_00006.npz")
     assert z["snow_pos"].shape == (1000, 3) and set(np.unique(z["air_kind"])) == {0, 1, 3}
+
+
+def test_bad_video_and_size_refused_before_stepping(tmp_path):
+    """A video suffix other than VIDEO_EXTS, or a frame beyond the bound, is a ValueError that names
+    the cause, raised before the simulation takes a step."""
+    assert VIDEO_EXTS == (".gif", ".mp4")
+    scene = Scene.from_dict({"name": "tiny", "domain": {"cells": [4, 4, 4], "spacing": 1.0}, "snow": {"count": 5}})
+    with Simulation(scene) as sim:
+        cam = Camera.for_scene(scene)
+        with pytest.raises(ValueError, match=r"\.gif or \.mp4, not '\.avi'"):
+            render_run(sim, cam, RenderOptions(), 3, video=tmp_path / "x.avi", renderer="canvas", size=(32, 32))
+        with pytest.raises(ValueError, match="frame size 100000x100000"):
+            render_run(sim, cam, RenderOptions(), 3, out_png=tmp_path / "x.png", renderer="canvas",
+                       size=(100000, 100000))
+        assert sim.steps_done == 0
+        assert not (tmp_path / "x.avi").exists()
+    with pytest.raises(ValueError, match="no suffix"):
+        video_writer(tmp_path / "video", 24)
+
+
+def test_ci_fails_where_a_desktop_skips(monkeypatch):
+    here = sys.modules[__name__]
+    monkeypatch.setattr(here, "IN_CI", False)
+    with pytest.raises(pytest.skip.Exception):
+        require(False, "a thing")
+    monkeypatch.setattr(here, "IN_CI", True)
+    with pytest.raises(pytest.fail.Exception, match="missing in CI"):
+        require(False, "a thing")
+    require(True, "a thing")

@@ -206,7 +206,8 @@ class DemoState:
                  ("checkbox", "air particles", "show_air"),
                  ("checkbox", "snow vectors", "show_vectors"),
                  ("checkbox", "buildings", "show_buildings"),
-                 ("slider", "speed (x real time)", "float", self.clock.speed, 0.1, 4.0, self.set_speed)]
+                 ("slider", "speed (x real time)", "float", self.clock.speed, 0.1, max(4.0, self.clock.speed),
+                  self.set_speed)]
         if sim.wind is not None and sim.wind.n > 0:
             rows += [("slider", "wind strength", "float", self.wind_strength, 0.0, 3.0,
                       lambda v: self.set_wind(strength=v)),

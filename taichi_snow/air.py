@@ -72,7 +72,7 @@ class Air:
                 self.vel[i][a] = 0.0
         return p
 
-    # The phases: ti.funcs of (t, dt, sub, step), listed in order in step.PHASES, which runs them
+    # The phases: ti.funcs of (t, dt, sub, step), listed in order in step.phases(), which runs them
     # fused into one kernel per substep or, profiling, one kernel each.
     @ti.func
     def forcing(self, t, dt, sub, step):

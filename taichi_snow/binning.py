@@ -86,7 +86,7 @@ class Grid:
 
     @ti.func
     def rebuild(self, t, dt, sub, step):
-        """_build as a phase of the step (step.PHASES)."""
+        """_build as a phase of the step (step.phases())."""
         self._build()
 
     @ti.func

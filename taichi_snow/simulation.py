@@ -1,7 +1,7 @@
 """One simulation: builds the particles of a Scene and runs the seed's time step (docs/model.md 2.5).
 
 Python only orchestrates here; every equation is computed in the kernels of air.py, snow.py,
-wind.py and movers.py, run in the order of step.PHASES.
+wind.py and movers.py, run in the order of step.phases().
 """
 import json
 import time

@@ -132,7 +132,7 @@ class Snow:
                 hit = True
         return hit
 
-    # The phases: ti.funcs of (t, dt, sub, step), run by step.PHASES.
+    # The phases: ti.funcs of (t, dt, sub, step), run by step.phases().
     @ti.func
     def advance(self, t, dt, sub, step):
         """(2.11) u += dt (sum_j -b (u - u_j) w2 + g), (2.12) r += u dt; then collide/respawn.

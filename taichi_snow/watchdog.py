@@ -1,6 +1,6 @@
 """The watchdog: positions and velocities finite, particles inside the domain, speeds sane.
 
-It runs on the device as the last phase of every substep (step.PHASES) and only sets a flag
+It runs on the device as the last phase of every substep (step.phases()) and only sets a flag
 there: the first failing step, and for it the lowest failing index of each kind of particle and
 quantity (atomic_min). The host reads the flag every READ_EVERY steps and at the end of each
 step() call, and raises SimulationDiverged naming that first failing step. A failure is so

@@ -51,7 +51,9 @@ CASES = {
     "0 snow": (scene(snow={"count": 0}), 10, None),
     "1 air particle": ({"name": "one", "domain": {"cells": [1, 1, 1], "fixed_layers": []}, "snow": {"count": 20}}, 10, None),
     "no free air": ({"name": "fixed", "domain": {"cells": [13, 2, 13]}, "snow": {"count": 100}}, 10, None),
-    "spawn inside a building": (scene(snow={"count": 100, "spawn": {"min": [25, 2, 20], "max": [27, 18, 30]}}), 6, None),
+    # (a spawn box wholly inside a building is a scene error)
+    "spawn partly inside a building": (scene(snow={"count": 100, "initial": "spawn",
+                                                   "spawn": {"min": [20, 2, 20], "max": [27, 18, 30]}}), 72, None),
     "building over the whole floor": (scene(buildings=[{"box": {"min": [0, 0, 0], "max": [52, 8, 52]}}]), 10, None),
     "domain one cell thick": (scene(domain={"cells": [13, 8, 1]}, buildings=[],
                                     movers=[{"path": [[0, 12, 2], [52, 12, 2]], "speed": 8.0}]), 10, None),
@@ -78,9 +80,9 @@ def run_case(spec, steps, special, integrator):
 # Respawn counts that each case must give exactly (ground, collision), or None where the run
 # decides; every case also checks that no flake respawned more often than once a substep.
 COUNTS = {
-    # every flake starts, and respawns, inside the building: each respawns in every substep
-    # (at the ground, where a flake of the initial column starts just above it and falls through)
-    "spawn inside a building": lambda sim: (None, None),
+    # the flakes start outside the building (lattice.build moves them); those that respawn
+    # inside it (4/7 of the spawn box) after reaching the ground collide at once
+    "spawn partly inside a building": lambda sim: (None, None),
     # the building covers the floor: a flake meets it before the ground, always
     "building over the whole floor": lambda sim: (0, None),
     "0 snow": lambda sim: (0, 0),
@@ -108,8 +110,8 @@ def assert_sound(sc, sim, before, case=None):
                 assert got == want, (case, counts)
     if case == "building over the whole floor":
         assert counts[1] > 0
-    if case == "spawn inside a building":
-        assert sum(counts) == sim.snow.count * sim.substeps_taken and counts[0] < 0.05 * sum(counts)
+    if case == "spawn partly inside a building":
+        assert counts[0] > 0 and counts[1] > 0
 
 
 @pytest.mark.parametrize("case", sorted(CASES))

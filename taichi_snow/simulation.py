@@ -14,6 +14,7 @@ from .air import NEIGHBOURS, Air
 from .lattice import PUBLIC_KIND
 from .runtime import fill
 from .movers import Movers
+from .presets import resolve
 from .snow import SORT_EVERY, Snow
 from .step import Step, phases
 from .watchdog import READ_EVERY, Watchdog
@@ -34,47 +35,13 @@ def _by_index(field, order):
     return out
 
 
-def _plain(v):
-    """A scene value as JSON-ready data (the fallback of _scene_dict)."""
-    import dataclasses
-    if dataclasses.is_dataclass(v):
-        out = {}
-        for f in dataclasses.fields(v):
-            x = getattr(v, f.name)
-            if f.name == "source" or x is None:
-                continue
-            if f.name == "fraction" and getattr(v, "type", None) == "local":
-                continue                                # only global winds take a fraction
-            if f.name == "region":                      # a local wind's box or sphere
-                out["box" if hasattr(x, "max") else "sphere"] = _plain(x)
-            else:
-                out[f.name] = _plain(x)
-        return out
-    if isinstance(v, np.ndarray):
-        return v.tolist()
-    if isinstance(v, (list, tuple)):
-        return [_plain(x) for x in v]
-    if isinstance(v, np.generic):
-        return v.item()
-    return v
-
-
 def _scene_dict(scene) -> dict:
-    """The scene as a plain mapping that Scene.from_dict reads back: Scene.to_dict where the
-    scene package has it, else the dataclasses' fields; checked to round-trip either way."""
+    """The scene as a plain mapping that Scene.from_dict reads back, checked to round-trip."""
     from .scene import Scene
-    d = scene.to_dict() if hasattr(scene, "to_dict") else _plain(scene)
+    d = scene.to_dict()
     if Scene.from_dict(json.loads(json.dumps(d)), source=scene.source) != scene:
         raise ValueError(f"scene {scene.name!r} does not round-trip through a checkpoint")
     return d
-
-
-def _resolve(scene):
-    """The scene with its `quality` preset applied (presets.resolve: pure, no Taichi)."""
-    from . import presets
-    if hasattr(presets, "resolve"):
-        return presets.resolve(scene)
-    return presets.apply(scene, scene.quality)
 
 
 @ti.data_oriented
@@ -98,8 +65,7 @@ class Simulation:
                  watchdog_every: int = READ_EVERY, threads=None):
         if seed is not None:
             scene = scene.replace(seed=int(seed))
-        if scene.quality is not None:
-            scene = _resolve(scene)
+        scene = resolve(scene)            # the quality preset's knobs; unchanged when quality is None
         self.scene = scene
         self.arch_requested = arch
         runtime.ensure(arch, precision, threads)   # threads None: the live runtime's

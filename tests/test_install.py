@@ -39,7 +39,7 @@ def test_wheel_installs_into_a_fresh_venv_and_runs_shipped_scenes_by_name(tmp_pa
     # --without-pip: no ensurepip needed (Debian's python lacks it); this pip installs into the venv
     run([sys.executable, "-m", "venv", "--system-site-packages", "--without-pip", venv], tmp_path)
     py, exe = venv / "bin" / "python", venv / "bin" / "taichi-snow"
-    run([sys.executable, "-m", "pip", "--python", py, "install", "-q", "--no-deps", "--no-index", wheel], tmp_path)
+    run([sys.executable, "-m", "pip", "--python", py, "install", "-q", "--no-deps", "--no-index", "--ignore-installed", wheel], tmp_path)
     work.mkdir()
     env = {k: v for k, v in os.environ.items() if k not in ("PYTHONPATH", "DISPLAY", "WAYLAND_DISPLAY")}
     env["TMPDIR"] = str(tmp_path)

@@ -14,9 +14,12 @@ Cases, each built through the Python API (no scene):
   is the distance from the lee face to where the time-mean streamwise velocity of the lowest face row on
   the centreline turns positive, in H, beside Martinuzzi & Tropea (1993).
 
-`python -m taichi_snow.bench.validate [--quick]` writes bench/validation.json, .md and .png.
+`python -m taichi_snow.bench.validate [--quick] [--threads N]` writes bench/validation.json, .md and .png;
+`--only cube --keep bench/validation.json` reruns the cubes and keeps the other cases; `--render JSON` rewrites
+the .md and .png from a results file without running (with `--keep OTHER.json`: merged, --json written too).
 """
 import argparse
+import sys
 import time
 
 import numpy as np
@@ -212,8 +215,11 @@ FRINGE = (11.0, 14.0)    # x range where the air relaxes back to the uniform inf
 FRINGE_RATE = 4.0        # 1/s
 CUBE_RE = 40_000         # U H / nu, Martinuzzi & Tropea's Reynolds number
 CUBE_CFL = 0.5
-SPIN_UP = 20.0           # s (20 H/U) before the average
-AVERAGE = 40.0           # s of time average
+WINDOW = 10.0            # s (10 H/U): the floor flow is averaged per window, a length read from each
+MIN_TIME = 40.0          # s before a window may count (the bubble grows for ~100 H/U from rest at 4/H)
+SETTLED_WINDOWS = 4      # converged when this many consecutive windows' lengths agree ...
+SETTLED_SPREAD = 0.03    # ... to this fraction of their mean; the length is read from their joint mean
+CUBE_T_MAX = 200.0       # s: the cap; a run that hits it reports its last windows, marked not converged
 PUBLISHED_LENGTH = 1.6   # recirculation length behind the cube, in H (Martinuzzi & Tropea 1993)
 PUBLISHED = "Martinuzzi & Tropea 1993, J. Fluids Eng. 115:85-92 (Re = 40 000, channel 2 H high)"
 
@@ -228,20 +234,32 @@ def _fringe(u: ti.template(), a: ti.template(), h: float, x0: float, x1: float, 
 
 
 def reattachment(mean_u, i_lee, h):
-    """Distance (in H) from the lee face (u-face i_lee) to where mean_u turns positive downstream."""
+    """Distance (in H) from the lee face (u-face i_lee) to the primary reattachment: where mean_u,
+    negative in the bubble behind the cube, turns positive again (a corner vortex's positive flow
+    right at the lee face, before the reversed flow begins, is skipped). 0 if it never reverses."""
     behind = mean_u[i_lee + 1:]
-    if behind.size == 0 or behind[0] > 0.0:
+    back = np.nonzero(behind < 0.0)[0]
+    if back.size == 0:
         return 0.0
-    up = np.nonzero(behind > 0.0)[0]
+    up = np.nonzero(behind[back[0]:] > 0.0)[0]
     if up.size == 0:
         return float("inf")
-    k = up[0]                              # behind[k-1] <= 0 < behind[k]
+    k = back[0] + up[0]                    # behind[k-1] <= 0 < behind[k]
     x = (k - 1) + (-behind[k - 1]) / (behind[k] - behind[k - 1])
     return float((x + 1) * h / H)
 
 
-def cube(n_per_h, advection="semi-lagrangian", slip="no-slip", spin_up=SPIN_UP, average=AVERAGE, say=None):
-    """Time-mean recirculation length behind a cube of n_per_h cells per side, in H."""
+def settled(lengths, windows=SETTLED_WINDOWS, spread=SETTLED_SPREAD):
+    """Whether the last `windows` window lengths agree to `spread` of their mean."""
+    last = np.asarray(lengths[-windows:], dtype=float)
+    return (len(last) == windows and bool(np.all(np.isfinite(last)))
+            and float(last.max() - last.min()) <= spread * abs(float(last.mean())))
+
+
+def cube(n_per_h, advection="semi-lagrangian", slip="no-slip", t_max=CUBE_T_MAX, say=None):
+    """Time-mean recirculation length behind a cube of n_per_h cells per side, in H: the floor flow is
+    averaged over windows of WINDOW; after MIN_TIME, once SETTLED_WINDOWS windows agree (or at t_max)
+    the length is read from the mean over those last windows."""
     h = H / n_per_h
     shape = tuple(int(round(s / h)) for s in CHANNEL)
     fluid = _fluid(shape, CHANNEL, (True, False, False), viscosity=WIND * H / CUBE_RE, advection=advection,
@@ -253,26 +271,37 @@ def cube(n_per_h, advection="semi-lagrangian", slip="no-slip", spin_up=SPIN_UP, 
     fluid.u[0].fill(WIND)
     dt = CUBE_CFL * h / WIND
     keep = float(np.exp(-FRINGE_RATE * dt))
-    n_spin, n_avg = int(round(spin_up / dt)), int(round(average / dt))
+    per = int(round(WINDOW / dt))
     centre = [k0 + n_per_h // 2 - 1, k0 + n_per_h // 2] if n_per_h % 2 == 0 else [k0 + n_per_h // 2]
+    means, lengths, times = [], [], []
     total = np.zeros(shape[0])
     t0 = time.perf_counter()
-    for step in range(n_spin + n_avg):
+    steps = 0
+    while steps * dt < t_max - 1e-9:
         for a in range(3):
             _fringe(fluid.u[a], a, h, FRINGE[0], FRINGE[1], WIND if a == 0 else 0.0, keep)
         fluid.step(dt)
-        if step >= n_spin:
-            total += fluid.u[0].to_numpy()[:, 0, centre].astype(np.float64).mean(axis=1)
-        if say and (step + 1) % max(1, (n_spin + n_avg) // 5) == 0:
-            say(f"cube {n_per_h}/H {advection}: step {step + 1}/{n_spin + n_avg}")
+        steps += 1
+        total += fluid.u[0].to_numpy()[:, 0, centre].astype(np.float64).mean(axis=1)
+        if steps % per:
+            continue
+        means.append(total / per)
+        total = np.zeros(shape[0])
+        lengths.append(reattachment(means[-1], i0 + n_per_h, h))
+        times.append(steps * dt)
+        if say:
+            say(f"cube {n_per_h}/H {advection}: t = {steps * dt:.0f} H/U, window length {lengths[-1]:.2f} H")
+        if steps * dt >= MIN_TIME + SETTLED_WINDOWS * WINDOW - 1e-9 and settled(lengths):
+            break
     seconds = time.perf_counter() - t0
-    mean_u = total / n_avg
+    mean_u = np.mean(means[-SETTLED_WINDOWS:], axis=0)
     length = reattachment(mean_u, i0 + n_per_h, h)
     div_max, _ = fluid.divergence()
     out = {"case": "cube", "n_per_h": n_per_h, "advection": advection, "slip": slip, "shape": list(shape),
-           "dt": dt, "steps": n_spin + n_avg, "averaged_steps": n_avg, "seconds": seconds,
-           "reattachment_h": length, "published_h": PUBLISHED_LENGTH, "published": PUBLISHED,
-           "divergence_max": div_max, "iterations_mean": fluid.iterations_mean(),
+           "dt": dt, "steps": steps, "averaged_steps": per * min(SETTLED_WINDOWS, len(means)),
+           "seconds": seconds, "reattachment_h": length, "converged": settled(lengths), "t": steps * dt,
+           "window_times": times, "window_lengths": lengths, "published_h": PUBLISHED_LENGTH,
+           "published": PUBLISHED, "divergence_max": div_max, "iterations_mean": fluid.iterations_mean(),
            "floor_u": mean_u.tolist(), "floor_y": 0.5 * h, "x": (np.arange(shape[0]) * h).tolist()}
     _close(fluid)
     return out
@@ -295,20 +324,23 @@ def rows(out):
                                                                       else ", missed"))
         r.append((f"cavity Re = {c['re']}", f"{c['n']} x {c['n']}", c["advection"],
                   f"max err {c['error']:.3f} U (u {c['error_u']:.3f}, v {c['error_v']:.3f}){ok}",
-                  f"Ghia et al. 1982{'' if c['steady'] else '; NOT steady at t = %.0f s' % c['t']}",
-                  c["steps"], c["seconds"]))
+                  f"Ghia et al. 1982; {'steady' if c['steady'] else 'NOT steady'} at t = {c['t']:.0f} s "
+                  f"(max \\|du/dt\\| {c['rate']:.1e} U^2/L)", c["steps"], c["seconds"]))
     for f in out["free_stream"]:
         r.append(("free stream", "x".join(map(str, f["shape"])), f["advection"],
-                  f"largest face deviation / wind speed = {f['relative_deviation']:.1e}", f"<= {f['limit']:.0e}", f["steps"],
-                  f["seconds"]))
+                  f"largest face deviation / wind speed = {f['relative_deviation']:.1e}", f"<= {f['limit']:.0e}",
+                  f["steps"], f["seconds"]))
     d = out["divergence"]
     r.extend([] if d is None else [("divergence after projection", "x".join(map(str, d["shape"])), "-",
               f"largest div u {d['before']:.2f} -> {d['after']:.1e} 1/s ({d['iterations']} iterations)",
               f"<= tolerance {d['tolerance']:.0e} 1/s", 1, d["ms"] / 1000.0)])
     for c in out["cube"]:
+        last = c.get("window_lengths", [])[-SETTLED_WINDOWS:]
+        state = "" if not last else (f" ({'settled' if c.get('converged') else 'NOT settled'} at t = "
+                                     f"{c['t']:.0f} H/U: last {len(last)} windows {min(last):.2f}-{max(last):.2f} H)")
         r.append(("cube recirculation", f"{c['n_per_h']} cells / H", c["advection"],
-                  f"{c['reattachment_h']:.2f} H", f"{c['published_h']} H (Martinuzzi & Tropea 1993)", c["steps"],
-                  c["seconds"]))
+                  f"{c['reattachment_h']:.2f} H{state}", f"{c['published_h']} H (Martinuzzi & Tropea 1993)",
+                  c["steps"], c["seconds"]))
     return r
 
 
@@ -316,18 +348,29 @@ def table(out):
     head = ("| case | resolution | scheme | error or length | published | steps | seconds (wall, compile included) |\n"
             "|---|---|---|---|---|---|---|\n")
     body = "".join(f"| {a} | {b} | {c} | {d} | {e} | {f} | {g:.1f} |\n" for a, b, c, d, e, f, g in rows(out))
+    only = tuple(out.get("only", KINDS))
+    flags = (" --quick" if out["quick"] else "") + ("".join(" --only " + k for k in only) if only != KINDS else "")
+    command = out.get("command") or f"`python -m taichi_snow.bench.validate{flags}`"
     return (f"Grid air validation ({out['machine']}, {out['threads']} thread(s), {out['precision']}; "
-            f"`python -m taichi_snow.bench.validate{' --quick' if out['quick'] else ''}`)\n\n" + head + body)
+            f"{command})\n\n" + head + body)
+
+
+def lee_x(n_per_h):
+    """x (m) of the cube's lee face on a grid of n_per_h cells per H (the faces cube() makes solid)."""
+    h = H / n_per_h
+    return (int(round(CUBE_X / h)) + n_per_h) * h
 
 
 def plot(out, path):
+    """The cavity centrelines against Ghia's points (a row per Re) and the cube's mean floor flow."""
     import matplotlib
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
     res = sorted({c["re"] for c in out["cavity"]})
-    if not res:
+    n_rows = len(res) + (1 if out["cube"] else 0)
+    if not n_rows:
         return
-    fig, axes = plt.subplots(len(res), 2, figsize=(10, 4.6 * len(res)), squeeze=False)
+    fig, axes = plt.subplots(n_rows, 2, figsize=(10, 4.6 * n_rows), squeeze=False)
     for row, re in zip(axes, res):
         for c in (c for c in out["cavity"] if c["re"] == re):
             label = f"{c['n']}x{c['n']} {c['advection']} (err {c['error']:.3f})"
@@ -337,26 +380,68 @@ def plot(out, path):
         row[1].plot(ghia.X, ghia.V[re], "ko", ms=4, mfc="none", label="Ghia et al. 1982")
         row[0].set(xlabel="u / U", ylabel="y / L", title=f"Re = {re}: u on the vertical centreline")
         row[1].set(xlabel="x / L", ylabel="v / U", title=f"Re = {re}: v on the horizontal centreline")
-        for ax in row:
-            ax.grid(alpha=0.3)
-            ax.legend(fontsize=7)
+    if out["cube"]:
+        ax, ax2 = axes[-1]
+        for c in out["cube"]:
+            x = (np.array(c["x"]) - lee_x(c["n_per_h"])) / H
+            ax.plot(x, np.array(c["floor_u"]) / WIND, "-", lw=1.2,
+                    label=f"{c['n_per_h']} cells/H {c['advection']} ({c['reattachment_h']:.2f} H)")
+        ax.axhline(0.0, color="k", lw=0.8)
+        ax.axvline(PUBLISHED_LENGTH, color="k", ls="--", lw=1.0, label="Martinuzzi & Tropea 1993 (1.6 H)")
+        ax.axvspan(-H / H, 0.0, color="0.85", label="cube")
+        ax.set(xlabel="(x - lee face) / H", ylabel="time-mean u / U, lowest face row",
+               title="cube: floor flow on the centreline", xlim=(-3, 7))
+        n = [c["n_per_h"] for c in out["cube"]]
+        ls = [c["reattachment_h"] for c in out["cube"]]
+        for adv, mk in zip(SCHEMES, "os"):
+            pts = [(a, b) for a, b, c in zip(n, ls, out["cube"]) if c["advection"] == adv]
+            if pts:
+                ax2.plot(*zip(*sorted(pts)), mk + "-", label=adv)
+        ax2.axhline(PUBLISHED_LENGTH, color="k", ls="--", lw=1.0, label="Martinuzzi & Tropea 1993")
+        ax2.set(xlabel="cells per H", ylabel="recirculation length / H", title="cube: length against resolution",
+                ylim=(0, None))
+    for ax in axes.ravel():
+        ax.grid(alpha=0.3)
+        ax.legend(fontsize=7)
     fig.tight_layout()
     fig.savefig(path, dpi=110)
     plt.close(fig)
 
 
-def run(json_path=None, md_path=None, plot_path=None, quick=False, threads=None, say=print):
-    """Every case; returns (results, Markdown table). quick: fewer resolutions, a shorter cube average.
+KINDS = ("cavity", "exact", "cube")    # --only: the cavities; free stream and divergence; the cubes
+KEYS = {"cavity": ("cavity",), "exact": ("free_stream", "divergence"), "cube": ("cube",)}
+
+
+def merge(out, keep):
+    """Carry the cases of the kinds that `out` does not run (out["only"]) over from `keep`."""
+    if keep is None:
+        return out
+    for kind in KINDS:
+        if kind not in out.get("only", KINDS):
+            out.update({k: keep[k] for k in KEYS[kind]})
+    out["command"] = f"{keep.get('command') or 'earlier results'}, then {out.get('command')}"
+    out["only"] = list(KINDS)
+    return out
+
+
+def run(json_path=None, md_path=None, plot_path=None, quick=False, threads=None, say=print, only=KINDS,
+        keep=None, command=None):
+    """Every case of the kinds in `only`; returns (results, Markdown table). quick: fewer resolutions.
+    keep: an earlier results dict whose cases of the other kinds are carried into these results.
+    command: how the results were made, for the table's title (default: the flags of this call).
     threads: CPU threads (results do not depend on it; 1 is fastest for these small grids on a busy machine)."""
     from .. import runtime
     runtime.ensure("cpu", "f32", threads=threads)
     plan = QUICK if quick else FULL
-    out = {"machine": machine(), "precision": "f32", "quick": quick, "threads": runtime.threads(), "cavity": [], "free_stream": [], "cube": []}
-    out["divergence"] = None
+    out = {"machine": machine(), "precision": "f32", "quick": quick, "threads": runtime.threads(),
+           "only": list(only), "command": command, "cavity": [], "free_stream": [], "cube": [], "divergence": None}
+    merge(out, keep)
     save = lambda: write_outputs(out, table(out), json_path, md_path, plot_path, plot)   # noqa: E731
     jobs = ([("cavity", c) for c in plan["cavity"][:1]] + [("free", s) for s in SCHEMES] + [("divergence", None)]
             + [("cube", c) for c in plan["cube"][:1]] + [("cavity", c) for c in plan["cavity"][1:]]
             + [("cube", c) for c in plan["cube"][1:]])
+    jobs = [(k, a) for k, a in jobs if (k if k == "cube" or k == "cavity" else "exact") in only]
+    text = save()
     for kind, arg in jobs:       # the tables are rewritten after every case, so a cut-short run still reports
         if kind == "cavity":
             out["cavity"].append(cavity(*arg, say=say))
@@ -366,8 +451,7 @@ def run(json_path=None, md_path=None, plot_path=None, quick=False, threads=None,
         elif kind == "divergence":
             out["divergence"] = divergence()
         else:
-            kw = {"spin_up": SPIN_UP / 2, "average": AVERAGE / 2} if quick else {}
-            out["cube"].append(cube(*arg, say=say, **kw))
+            out["cube"].append(cube(*arg, say=say))
             say(f"cube {arg[0]}/H {arg[1]}: {out['cube'][-1]['reattachment_h']:.2f} H")
         text = save()
     return out, text
@@ -375,13 +459,30 @@ def run(json_path=None, md_path=None, plot_path=None, quick=False, threads=None,
 
 def main(argv=None):
     p = argparse.ArgumentParser(prog="python -m taichi_snow.bench.validate", description=__doc__.split("\n")[0])
-    p.add_argument("--quick", action="store_true", help="fewer resolutions and a shorter cube average")
+    p.add_argument("--quick", action="store_true", help="fewer resolutions (16 and 32 cells; 4 cells per H)")
     p.add_argument("--json", default="bench/validation.json")
     p.add_argument("--md", default="bench/validation.md")
     p.add_argument("--plot", default="bench/validation.png")
     p.add_argument("--threads", type=int, help="CPU threads for Taichi (the results do not depend on it)")
+    p.add_argument("--only", action="append", choices=KINDS,
+                   help="run only these kinds (repeatable); with --keep the others come from a results file")
+    p.add_argument("--keep", metavar="JSON", help="with --only: take the other kinds' cases from this file")
+    p.add_argument("--render", metavar="JSON", help="no run: rewrite --md and --plot from this results file "
+                   "(with --keep: merged with that file's other kinds, and --json written)")
     a = p.parse_args(argv)
-    _, text = run(a.json, a.md, a.plot, quick=a.quick, threads=a.threads, say=lambda m: print(m, flush=True))
+    import json
+    keep = None
+    if a.keep:
+        with open(a.keep) as f:
+            keep = json.load(f)
+    if a.render:
+        with open(a.render) as f:
+            out = merge(json.load(f), keep)
+        print(write_outputs(out, table(out), a.json if keep else None, a.md, a.plot, plot))
+        return 0
+    command = "`python -m taichi_snow.bench.validate" + "".join(" " + x for x in (argv or sys.argv[1:])) + "`"
+    _, text = run(a.json, a.md, a.plot, quick=a.quick, threads=a.threads, say=lambda m: print(m, flush=True),
+                  only=tuple(a.only or KINDS), keep=keep, command=command)
     print(text)
     return 0
 

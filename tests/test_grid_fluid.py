@@ -13,6 +13,7 @@ import scipy.sparse.linalg as spla
 
 import taichi as ti
 from taichi_snow import runtime
+from taichi_snow.grid import pressure as pressure_mod
 from taichi_snow.grid.fluid import Fluid, grid_shape
 
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
@@ -143,6 +144,63 @@ def test_pressure_equals_direct_sparse_solve():
     assert err <= 2e-4 * scale, err
 
 
+def projected_error(f, solid):
+    """max |projected - direct| over the faces the solve sets, and the scale of the faces."""
+    faces = f.faces_numpy()
+    want = direct_projection(f, faces, solid)
+    n = f.project()
+    got = f.faces_numpy()
+    err = 0.0
+    for a in range(3):   # faces inside a solid are sampling ghosts, not part of the solve
+        inside = (solid != 0) & (np.roll(solid, 1, axis=a) != 0)
+        if not f.periodic[a]:
+            inside = np.concatenate([inside, np.take(inside, [0], axis=a) & False], axis=a)
+        err = max(err, np.abs(got[a] - want[a])[~inside].max())
+    return err, max(np.abs(w).max() for w in want), n
+
+
+def test_one_launch_solve_rebuilds_coefficients_when_solids_move():
+    shape = (12, 8, 10)
+    f = make(shape, (12.0, 6.0, 10.0), (True, False, True), tolerance=1e-5, max_iterations=500)
+    assert f.pressure.one_launch is not None
+    for shift, seed in ((0, 3), (4, 4)):     # the block moves 4 cells along x between the solves
+        solid = np.roll(block_mask(shape), shift, axis=0)
+        f.solid.from_numpy(solid)
+        set_faces(f, random_faces(f, seed))
+        f._enforce()
+        err, scale, n = projected_error(f, solid)
+        assert 0 < n < 500
+        assert err <= 2e-4 * scale, (shift, err)
+
+
+@pytest.mark.parametrize("shape,periodic", [
+    ((9, 6, 7), (True, False, True)),
+    # each case compiles the kernel-per-iteration path (~55 s on the loaded 2-core machine)
+    pytest.param((10, 6, 8), (False, False, False), marks=pytest.mark.slow)])
+def test_one_launch_equals_kernel_per_iteration_path(shape, periodic):
+    """The one-launch solve (flat arrays) and the kernel-per-iteration path are the same method:
+    the same iterations (within one) and the same faces to the tolerance. (9, 6, 7) periodic in x
+    and z has odd periodic axes, where red-black does not hold and the sweeps are serial."""
+    size = tuple(float(n) for n in shape)
+    out = []
+    for one_launch in (True, False):
+        with runtime.arena():
+            f = Fluid(shape, size, periodic, tolerance=1e-4, max_iterations=300)
+            if not one_launch:
+                f.pressure = pressure_mod.Pressure(f, 1e-4, 300, "mg", one_launch=False)
+        assert (f.pressure.one_launch is not None) == one_launch
+        f.solid.from_numpy(block_mask(shape))
+        set_faces(f, random_faces(f, 6))
+        f._enforce()
+        n = f.project()
+        assert f.divergence()[0] <= 1e-4 * 1.05
+        out.append((n, f.faces_numpy()))
+    (n1, a), (n2, b) = out
+    assert abs(n1 - n2) <= 1, (n1, n2)
+    scale = max(np.abs(x).max() for x in a)
+    assert max(np.abs(x - y).max() for x, y in zip(a, b)) <= 1e-3 * scale
+
+
 # One configuration for the advection tests (each configuration compiles its own kernels).
 LINE = dict(shape=(32, 4, 4), size=(32.0, 4.0, 4.0), periodic=(True, False, True), solids=False)
 
@@ -249,6 +307,8 @@ CHILD = textwrap.dedent("""
     import numpy as np
     from taichi_snow import runtime
     runtime.ensure("cpu", "f32", threads=int(sys.argv[1]))
+    from taichi_snow.grid import pressure
+    pressure.SMALL_CELLS = 0     # the kernel-per-iteration path, with its chunked dot products
     from taichi_snow.grid.fluid import Fluid
     shape = (32, 16, 32)
     with runtime.arena():
@@ -270,7 +330,6 @@ CHILD = textwrap.dedent("""
 
 @pytest.mark.slow   # two child processes compile the 32x16x32 kernels (~100 s on the 2-core machine)
 def test_same_bytes_on_one_and_two_threads():
-    assert 32 * 16 * 32 > __import__("taichi_snow.grid.pressure", fromlist=["x"]).SMALL_CELLS
     out = []
     for threads in (1, 2):
         r = subprocess.run([sys.executable, "-c", CHILD, str(threads)], cwd=ROOT, capture_output=True,

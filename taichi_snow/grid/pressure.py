@@ -19,19 +19,24 @@ fine ones across the coarse face over the coarsening ratio r_a (0.5 Galerkin in 
 coarse-grid rediscretisation), cells coarsened by ceil(n/2) per axis. A coarse cell is active
 when any fine cell under it is. Periodic axes wrap at every level.
 
-Dot products are summed in CHUNKS fixed runs (the same bytes on any thread count); the largest
-|residual| uses atomic max, which is exact. Grids of at most SMALL_CELLS cells run every loop
-serially (a parallel loop's start costs more than the work there). A whole solve in one serial
-launch was tried and dropped: it compiled in ~280 s.
+On the CPU, grids of at most SMALL_CELLS cells solve in ONE serial kernel launch
+(pressure_small.SmallSolve: the same method on flat arrays, levels a run-time loop, so it compiles
+in a few seconds at any size; the host reads the iteration count only). On the 2-core CPU it beats
+the kernel-per-iteration path below at every size measured up to 128 x 32 x 128 (bench/solvers.md):
+that path pays a parallel loop's start (~80 us, far more on loaded cores) about 30 times an
+iteration. The kernel-per-iteration path serves the GPU and larger grids: its dot products are
+summed in CHUNKS fixed runs (the same bytes on any thread count); the largest |residual| uses
+atomic max, which is exact.
 """
 import numpy as np
 
 import taichi as ti
 
 from .. import runtime
+from .pressure_small import SmallSolve
 
 CHUNKS = 16             # fixed runs of the dot products (config.CHUNKS's idea)
-SMALL_CELLS = 4096      # at most this many cells: every loop of the solve runs serially
+SMALL_CELLS = 1 << 20   # at most this many cells (CPU): the whole solve in one serial launch
 COARSEST_CELLS = 64     # coarsen until a level has at most this many cells
 SMOOTH = 2              # red-black sweeps before and after the coarse correction
 BOTTOM_SWEEPS = 24      # red-black sweeps on the coarsest level
@@ -48,7 +53,9 @@ def level_shapes(shape) -> list:
 
 @ti.data_oriented
 class Pressure:
-    def __init__(self, fluid, tolerance=1e-3, max_iterations=200, preconditioner="mg"):
+    def __init__(self, fluid, tolerance=1e-3, max_iterations=200, preconditioner="mg", one_launch=None):
+        """one_launch: solve in one serial launch (pressure_small); None: on the CPU at most
+        SMALL_CELLS cells."""
         if preconditioner not in PRECONDITIONERS:
             raise ValueError(f"preconditioner must be one of {PRECONDITIONERS}")
         self.f = fluid
@@ -58,21 +65,29 @@ class Pressure:
         self.shapes = level_shapes(fluid.shape) if preconditioner == "mg" else [tuple(fluid.shape)]
         self.levels = len(self.shapes)
         self.ratio = [tuple(2 if n > 1 else 1 for n in s) for s in self.shapes]
-        self.small = runtime.on_cpu() and fluid.cells <= SMALL_CELLS
+        if one_launch is None:
+            one_launch = runtime.on_cpu() and fluid.cells <= SMALL_CELLS
+        self.small = bool(one_launch)
         self.cpu = runtime.on_cpu()
         self.cells = fluid.cells
         # serial loops: small levels, and levels whose red-black colouring wraps badly (an odd
         # periodic axis makes neighbours share a colour: parallel sweeps would race there)
-        self.serial = [runtime.serial(int(np.prod(s)), 20.0) or self.small or not self._colourable(s)
+        self.serial = [runtime.serial(int(np.prod(s)), 20.0) or not self._colourable(s)
                        for s in self.shapes]
         F, V = runtime.field, runtime.vector
+        shape = self.shapes[0]
+        self.phi = F(float, shape)     # the pressure (dt / rho), kept for the warm start
+        self.maxr = F(float, ())
+        if self.small:   # the one-launch solve keeps its own flat arrays; r[0], diag[0] are copies
+            self.r, self.diag = [F(float, shape)], [F(float, shape)]
+            self.one_launch = SmallSolve(self, SMOOTH, BOTTOM_SWEEPS)
+            return
+        self.one_launch = None
         self.coef = [V(3, float, s) for s in self.shapes]   # low-face coefficients
         self.diag = [F(float, s) for s in self.shapes]
         self.r = [F(float, s) for s in self.shapes]
         self.z = [F(float, s) for s in self.shapes]
         self.res = [F(float, s) for s in self.shapes[:-1]]   # r - A z before restriction
-        shape = self.shapes[0]
-        self.phi = F(float, shape)     # the pressure (dt / rho), kept for the warm start
         self.d = F(float, shape)
         self.q = F(float, shape)
         self.partial = F(ti.f64, CHUNKS)
@@ -80,7 +95,6 @@ class Pressure:
         self.dot_out = F(ti.f64, ())
         self.alpha = F(float, ())
         self.beta = F(float, ())
-        self.maxr = F(float, ())
         self.chunk_len = -(-self.cells // CHUNKS)
 
     def _colourable(self, s) -> bool:
@@ -192,12 +206,7 @@ class Pressure:
     @ti.func
     def dot(self, a: ti.template(), b: ti.template()):
         """self.dot_out = sum a * b over the finest grid, in a fixed order."""
-        if ti.static(self.small):
-            s = ti.f64(0.0)
-            for I in ti.grouped(ti.ndrange(*self.shapes[0])):
-                s += ti.f64(a[I] * b[I])
-            self.dot_out[None] = s
-        elif ti.static(self.cpu):
+        if ti.static(self.cpu):
             for v in range(CHUNKS * runtime.CPU_BLOCK):
                 if v % runtime.CPU_BLOCK == 0:
                     c = v // runtime.CPU_BLOCK
@@ -299,6 +308,7 @@ class Pressure:
                     z = self.r[0][I] / dg if ti.static(self.kind == "jacobi") else self.r[0][I]
                 self.z[0][I] = z
 
+
     # ---- CG ----------------------------------------------------------------------------------
     @ti.func
     def begin(self):
@@ -366,6 +376,8 @@ class Pressure:
 
     def solve(self) -> int:
         """phi with max |A phi + div| <= tolerance (or max_iterations); returns iterations."""
+        if self.small:
+            return int(self.one_launch.solve(self.tolerance, self.max_iterations))
         self._begin()
         n = 0
         while n < self.max_iterations and self.maxr[None] > self.tolerance:

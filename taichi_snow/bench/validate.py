@@ -218,8 +218,10 @@ CUBE_CFL = 0.5
 WINDOW = 10.0            # s (10 H/U): the floor flow is averaged per window, a length read from each
 MIN_TIME = 40.0          # s before a window may count (the bubble grows for ~100 H/U from rest at 4/H)
 SETTLED_WINDOWS = 4      # converged when this many consecutive windows' lengths agree ...
-SETTLED_SPREAD = 0.03    # ... to this fraction of their mean; the length is read from their joint mean
-CUBE_T_MAX = 200.0       # s: the cap; a run that hits it reports its last windows, marked not converged
+SETTLED_SPREAD = 0.02    # ... to this fraction of their mean; the length is read from their joint mean
+CUBE_T_MAX = {4: 200.0, 8: 100.0}   # s: the cap (8/H: 100 H/U cost ~20 min on the shared 2 cores, 200 ~45)
+# a run that hits the cap without settling (vortex shedding) reads its length from the mean over the second
+# half of its windows, marked not settled, with the spread of the window lengths
 PUBLISHED_LENGTH = 1.6   # recirculation length behind the cube, in H (Martinuzzi & Tropea 1993)
 PUBLISHED = "Martinuzzi & Tropea 1993, J. Fluids Eng. 115:85-92 (Re = 40 000, channel 2 H high)"
 
@@ -256,10 +258,11 @@ def settled(lengths, windows=SETTLED_WINDOWS, spread=SETTLED_SPREAD):
             and float(last.max() - last.min()) <= spread * abs(float(last.mean())))
 
 
-def cube(n_per_h, advection="semi-lagrangian", slip="no-slip", t_max=CUBE_T_MAX, say=None):
+def cube(n_per_h, advection="semi-lagrangian", slip="no-slip", t_max=None, say=None):
     """Time-mean recirculation length behind a cube of n_per_h cells per side, in H: the floor flow is
     averaged over windows of WINDOW; after MIN_TIME, once SETTLED_WINDOWS windows agree (or at t_max)
     the length is read from the mean over those last windows."""
+    t_max = CUBE_T_MAX.get(n_per_h, max(CUBE_T_MAX.values())) if t_max is None else t_max
     h = H / n_per_h
     shape = tuple(int(round(s / h)) for s in CHANNEL)
     fluid = _fluid(shape, CHANNEL, (True, False, False), viscosity=WIND * H / CUBE_RE, advection=advection,
@@ -294,12 +297,14 @@ def cube(n_per_h, advection="semi-lagrangian", slip="no-slip", t_max=CUBE_T_MAX,
         if steps * dt >= MIN_TIME + SETTLED_WINDOWS * WINDOW - 1e-9 and settled(lengths):
             break
     seconds = time.perf_counter() - t0
-    mean_u = np.mean(means[-SETTLED_WINDOWS:], axis=0)
+    ok = settled(lengths)
+    used = SETTLED_WINDOWS if ok else max(1, len(means) // 2)
+    mean_u = np.mean(means[-used:], axis=0)
     length = reattachment(mean_u, i0 + n_per_h, h)
     div_max, _ = fluid.divergence()
     out = {"case": "cube", "n_per_h": n_per_h, "advection": advection, "slip": slip, "shape": list(shape),
-           "dt": dt, "steps": steps, "averaged_steps": per * min(SETTLED_WINDOWS, len(means)),
-           "seconds": seconds, "reattachment_h": length, "converged": settled(lengths), "t": steps * dt,
+           "dt": dt, "steps": steps, "averaged_steps": per * used, "averaged_windows": used,
+           "seconds": seconds, "reattachment_h": length, "converged": ok, "t": steps * dt,
            "window_times": times, "window_lengths": lengths, "published_h": PUBLISHED_LENGTH,
            "published": PUBLISHED, "divergence_max": div_max, "iterations_mean": fluid.iterations_mean(),
            "floor_u": mean_u.tolist(), "floor_y": 0.5 * h, "x": (np.arange(shape[0]) * h).tolist()}
@@ -319,7 +324,7 @@ FULL = {"cavity": QUICK["cavity"] + [(100, 16, SL), (100, 16, MC), (1000, 64, SL
 def rows(out):
     """The table's rows: case, resolution, scheme, result, published, steps, seconds."""
     r = []
-    for c in out["cavity"]:
+    for c in sorted(out["cavity"], key=lambda c: (c["re"], c["n"], c["advection"])):
         ok = "" if c["target"] is None else (" (target <= %.2f%s)" % (c["target"], "" if c["error"] <= c["target"]
                                                                       else ", missed"))
         r.append((f"cavity Re = {c['re']}", f"{c['n']} x {c['n']}", c["advection"],
@@ -334,10 +339,11 @@ def rows(out):
     r.extend([] if d is None else [("divergence after projection", "x".join(map(str, d["shape"])), "-",
               f"largest div u {d['before']:.2f} -> {d['after']:.1e} 1/s ({d['iterations']} iterations)",
               f"<= tolerance {d['tolerance']:.0e} 1/s", 1, d["ms"] / 1000.0)])
-    for c in out["cube"]:
-        last = c.get("window_lengths", [])[-SETTLED_WINDOWS:]
+    for c in sorted(out["cube"], key=lambda c: (c["n_per_h"], c["advection"])):
+        last = c.get("window_lengths", [])[-c.get("averaged_windows", SETTLED_WINDOWS):]
         state = "" if not last else (f" ({'settled' if c.get('converged') else 'NOT settled'} at t = "
-                                     f"{c['t']:.0f} H/U: last {len(last)} windows {min(last):.2f}-{max(last):.2f} H)")
+                                     f"{c['t']:.0f} H/U; mean of the last {len(last) * WINDOW:.0f} H/U, "
+                                     f"{WINDOW:.0f} H/U windows {min(last):.2f}-{max(last):.2f} H)")
         r.append(("cube recirculation", f"{c['n_per_h']} cells / H", c["advection"],
                   f"{c['reattachment_h']:.2f} H{state}", f"{c['published_h']} H (Martinuzzi & Tropea 1993)",
                   c["steps"], c["seconds"]))
@@ -412,23 +418,33 @@ KINDS = ("cavity", "exact", "cube")    # --only: the cavities; free stream and d
 KEYS = {"cavity": ("cavity",), "exact": ("free_stream", "divergence"), "cube": ("cube",)}
 
 
+def _key(c):
+    return (c["case"], c.get("re"), c.get("n"), c.get("n_per_h"), c["advection"])
+
+
 def merge(out, keep):
-    """Carry the cases of the kinds that `out` does not run (out["only"]) over from `keep`."""
+    """Carry the cases of `keep` that `out` did not run over into `out` (the kinds out["only"] leaves
+    out, and the cavities and cubes of other resolutions or schemes; out's own cases win)."""
     if keep is None:
         return out
+    only = out.get("only", KINDS)
     for kind in KINDS:
-        if kind not in out.get("only", KINDS):
+        if kind not in only:
             out.update({k: keep[k] for k in KEYS[kind]})
+    for k in ("cavity", "cube"):
+        mine = {_key(c) for c in out[k]}
+        out[k] = [c for c in keep[k] if _key(c) not in mine] + out[k]
     out["command"] = f"{keep.get('command') or 'earlier results'}, then {out.get('command')}"
     out["only"] = list(KINDS)
     return out
 
 
 def run(json_path=None, md_path=None, plot_path=None, quick=False, threads=None, say=print, only=KINDS,
-        keep=None, command=None):
+        keep=None, command=None, cubes=None):
     """Every case of the kinds in `only`; returns (results, Markdown table). quick: fewer resolutions.
     keep: an earlier results dict whose cases of the other kinds are carried into these results.
     command: how the results were made, for the table's title (default: the flags of this call).
+    cubes: run only these (n_per_h, advection) cubes of the plan.
     threads: CPU threads (results do not depend on it; 1 is fastest for these small grids on a busy machine)."""
     from .. import runtime
     runtime.ensure("cpu", "f32", threads=threads)
@@ -440,7 +456,8 @@ def run(json_path=None, md_path=None, plot_path=None, quick=False, threads=None,
     jobs = ([("cavity", c) for c in plan["cavity"][:1]] + [("free", s) for s in SCHEMES] + [("divergence", None)]
             + [("cube", c) for c in plan["cube"][:1]] + [("cavity", c) for c in plan["cavity"][1:]]
             + [("cube", c) for c in plan["cube"][1:]])
-    jobs = [(k, a) for k, a in jobs if (k if k == "cube" or k == "cavity" else "exact") in only]
+    jobs = [(k, a) for k, a in jobs if (k if k == "cube" or k == "cavity" else "exact") in only
+            and (cubes is None or k != "cube" or a in cubes)]
     text = save()
     for kind, arg in jobs:       # the tables are rewritten after every case, so a cut-short run still reports
         if kind == "cavity":
@@ -466,7 +483,8 @@ def main(argv=None):
     p.add_argument("--threads", type=int, help="CPU threads for Taichi (the results do not depend on it)")
     p.add_argument("--only", action="append", choices=KINDS,
                    help="run only these kinds (repeatable); with --keep the others come from a results file")
-    p.add_argument("--keep", metavar="JSON", help="with --only: take the other kinds' cases from this file")
+    p.add_argument("--keep", metavar="JSON", help="carry the cases not run here over from this results file")
+    p.add_argument("--cube", action="append", metavar="N:SCHEME", help="run only these cubes, e.g. 8:maccormack")
     p.add_argument("--render", metavar="JSON", help="no run: rewrite --md and --plot from this results file "
                    "(with --keep: merged with that file's other kinds, and --json written)")
     a = p.parse_args(argv)
@@ -482,7 +500,8 @@ def main(argv=None):
         return 0
     command = "`python -m taichi_snow.bench.validate" + "".join(" " + x for x in (argv or sys.argv[1:])) + "`"
     _, text = run(a.json, a.md, a.plot, quick=a.quick, threads=a.threads, say=lambda m: print(m, flush=True),
-                  only=tuple(a.only or KINDS), keep=keep, command=command)
+                  only=tuple(a.only or KINDS), keep=keep, command=command,
+                  cubes=None if not a.cube else [(int(c.split(":")[0]), c.split(":")[1]) for c in a.cube])
     print(text)
     return 0
 

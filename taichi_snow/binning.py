@@ -18,10 +18,20 @@ SCAN_BLOCK = 1024   # cells per block of the parallel scan
 def wrap(x, length):
     """x moved into [0, length) along a periodic axis. The bare floor formula can round to
     exactly `length`, which the grid would bin at 0 while the coordinate says `length`."""
-    x -= length * ti.floor(x / length)
-    if x >= length:
-        x -= length
+    if x < 0.0 or x >= length:    # inside already (nearly always): no division
+        x -= length * ti.floor(x / length)
+        if x >= length:
+            x -= length
     return x
+
+
+@ti.func
+def min_image(d, size: ti.template(), periodic: ti.template()):
+    """The displacement d to its nearest periodic image (size, periodic: per axis, static)."""
+    for a in ti.static(range(3)):
+        if ti.static(periodic[a]):
+            d[a] -= size[a] * ti.round(d[a] / size[a])
+    return d
 
 
 @ti.data_oriented
@@ -75,10 +85,7 @@ class Grid:
 
     @ti.func
     def min_image(self, d):
-        for a in ti.static(range(3)):
-            if ti.static(self.periodic[a]):
-                d[a] -= self.size[a] * ti.round(d[a] / self.size[a])
-        return d
+        return min_image(d, self.size, self.periodic)
 
     @ti.kernel
     def build(self):

@@ -85,6 +85,14 @@ def wrap(pos, size, periodic):
     return pos
 
 
+def min_image(d, size, periodic):
+    """Displacements d (..., 3) to their nearest periodic image (NumPy; in place)."""
+    for a in range(3):
+        if periodic[a]:
+            d[..., a] -= size[a] * np.round(d[..., a] / size[a])
+    return d
+
+
 def periodic_axes(scene):
     p = scene.domain.sides == "periodic"
     return (p, False, p)

@@ -7,7 +7,7 @@ kernels' counter-based random numbers).
 import numpy as np
 from scipy.spatial import cKDTree
 
-from .lattice import BUILDING, FREE, MOVER, WALL, path_point, periodic_axes
+from .lattice import BUILDING, FREE, MOVER, WALL, min_image, path_point, periodic_axes
 from .snow import GRAVITY, drag_coefficient
 
 
@@ -15,13 +15,6 @@ def _tree(points, size, periodic, reach):
     # cKDTree wraps every axis of `boxsize`; pad the closed axis so that it never wraps.
     box = np.array([size[a] if periodic[a] else size[a] + 4 * reach + 1.0 for a in range(3)])
     return cKDTree(np.mod(points, box), boxsize=box)
-
-
-def _min_image(d, size, periodic):
-    for a in range(3):
-        if periodic[a]:
-            d[..., a] -= size[a] * np.round(d[..., a] / size[a])
-    return d
 
 
 def _confine(p, u, size, periodic):
@@ -89,7 +82,7 @@ def paper_step(scene, layout, state, t):
     du = np.zeros_like(p)
     if len(pairs):
         i, j = pairs[:, 0], pairs[:, 1]
-        d = _min_image(p[j] - p[i], size, per)
+        d = min_image(p[j] - p[i], size, per)
         r = np.linalg.norm(d, axis=1)
         fij = -alpha * d * (re_a / r - 1.0)[:, None]        # on i from j
         if nu > 0:
@@ -113,7 +106,7 @@ def paper_step(scene, layout, state, t):
         m = _tree(sp, size, per, query).sparse_distance_matrix(_tree(p, size, per, query), query,
                                                                output_type="ndarray")
         si, aj = m["i"], m["j"]
-        d = _min_image(p[aj] - sp[si], size, per)
+        d = min_image(p[aj] - sp[si], size, per)
         r = np.linalg.norm(d, axis=1)
         w = np.where(r <= re_s, (re_s - r) / re_s, 0.0)
         # 4. reaction (2.13), for the next step, on the free air

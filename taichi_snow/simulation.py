@@ -152,7 +152,7 @@ class Simulation:
         s = float(self.scene.domain.spacing) if self.grid is None else float(min(self.grid.h))
         vmax = max(self.air.max_speed() if self.air is not None else 0.0,
                    self.grid.max_speed() if self.grid is not None else 0.0,
-                   self.snow.max_speed() if self.snow.count else 0.0)
+                   self._snow_speed() if self.snow.count else 0.0)
         n = max(n, int(np.ceil(self.dt * vmax / (CFL * s))))
         if self.movers is not None:   # no tunnelling: a mover moves at most the collision distance
             vm = max(m.speed for m in self.scene.movers)
@@ -164,6 +164,11 @@ class Simulation:
         if not np.isfinite(n):
             return MAX_SUBSTEPS
         return int(min(n, MAX_SUBSTEPS))
+
+    def _snow_speed(self) -> float:
+        """The flakes' top speed now: the watchdog's scan ended the last substep with it."""
+        v = self.watchdog.snow_speed() if self.watchdog is not None else None
+        return self.snow.max_speed() if v is None else v
 
     def step(self, n: int = 1):
         """Advance n steps of dt, each split into substeps (fixed, or adaptive when stable).

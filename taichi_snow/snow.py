@@ -99,6 +99,7 @@ class Snow:
         # how it does depends on the kernel around it, so the fused and the profiled step would
         # part in the last bit. A product read from a field has one grouping.
         self.rate_dt = runtime.vector(2, float, ())
+        self.grid_drag = runtime.vector(2, float, ())      # the grid's (e, frac) of exact_drag, per substep
         self.respawned = runtime.field(ti.i32, 2)           # [ground, collision]
         self.spawn_lo = runtime.vector(3, float, ())
         self.spawn_hi = runtime.vector(3, float, ())
@@ -151,6 +152,8 @@ class Snow:
         With the reaction on, the same pairs also sum the snow's pull on the air (2.13)."""
         if ti.static(self.stable):
             self.rate_dt[None] = ti.Vector([self.b[None] * dt, self.alpha_b[None] * self.b[None] * dt])
+            if ti.static(self.on_grid):   # k = b sigma is the same for every flake: its exp once
+                self.grid_drag[None] = self.exact_drag(self.b[None] * self.sigma, self.rate_dt[None][0] * self.sigma, dt)
         if ti.static(self.sums_reaction):
             self.sums.run(self.count, self.flake, sub, dt)
         else:
@@ -159,36 +162,43 @@ class Snow:
                 self.flake(i, sub, dt)
 
     @ti.func
+    def exact_drag(self, k, x, dt):
+        """du/dt = -k (u - u_air) + g integrated exactly over dt (x = k dt): u += (u_air - u) e +
+        g frac, with e = 1 - exp(-k dt) and frac = e / k (-> dt as k -> 0)."""
+        e = -ti.math.exp(-x) + 1.0
+        frac = dt
+        if x > EXP_SERIES:
+            frac = e / k
+        return ti.Vector([e, frac])
+
+    @ti.func
     def flake(self, i, sub, dt):
-        vy0 = 0.0                               # a new flake starts at its still-air fall speed
-        if self.b[None] > 0:
-            vy0 = -GRAVITY / (self.b[None] * self.sigma)
         g = ti.Vector([0.0, -GRAVITY, 0.0])
         p, u = self.pos[i], self.vel[i]
         acc = ti.Vector([0.0, 0.0, 0.0, 0.0, 0.0])
+        sidx, sw = ti.Matrix.zero(ti.i32, 3, 6), ti.Matrix.zero(float, 3, 3)   # the grid's stencil
+        w = ti.Vector([0.0, 0.0, 0.0])                                        # and wind
         if ti.static(self.has_air):
             self.air.fine.for_each_neighbor(i, p, self.query, self.drag_pair, acc)
         elif ti.static(self.on_grid):  # the interpolated wind, at the lattice's mean density
-            w = self.coupling.wind(p)
+            sidx, sw = self.coupling.stencils(p)
+            w = self.coupling.wind(sidx, sw)
             acc = ti.Vector([w[0] * self.sigma, w[1] * self.sigma, w[2] * self.sigma, self.sigma, 0.0])
         else:  # the conventional foil: drag against seeded random jitter, mean density
             jit = (uniform3(self.id[i], sub, 0, self.seed) * 2.0 - 1.0) * self.jitter
             acc = ti.Vector([jit[0] * self.sigma, jit[1] * self.sigma, jit[2] * self.sigma, self.sigma, 0.0])
         su = ti.Vector([acc[0], acc[1], acc[2]])
-        if ti.static(self.stable):
-            # du/dt = -k (u - u_air) + g with k = b sum w2, integrated exactly over dt
-            k = self.b[None] * acc[3]
-            x = self.rate_dt[None][0] * acc[3]    # k dt
-            e = -ti.math.exp(-x) + 1.0            # 1 - exp(-k dt)
-            frac = dt                              # (1 - exp(-k dt)) / k, -> dt as k -> 0
-            if x > EXP_SERIES:
-                frac = e / k
+        if ti.static(self.stable and self.on_grid):   # the wind itself is the drag's target
+            ef = self.grid_drag[None]
+            u = u + (w - u) * ef[0] + g * ef[1]
+        elif ti.static(self.stable):
+            ef = self.exact_drag(self.b[None] * acc[3], self.rate_dt[None][0] * acc[3], dt)
             u_air = su / ti.max(acc[3], TINY_WEIGHT)
-            u = u + (u_air - u) * e + g * frac
+            u = u + (u_air - u) * ef[0] + g * ef[1]
         else:
             u = u + dt * (-self.b[None] * (u * acc[3] - su) + g)
         if ti.static(self.on_grid and self.sums_reaction):   # the drag impulse, back to the faces
-            self.coupling.splat(i, p, u - self.vel[i] - g * dt)
+            self.coupling.splat(i, sidx, sw, u - self.vel[i] - g * dt)
         p = p + u * dt
         hit = acc[4] > 0.0
         if ti.static(len(self.boxes) > 0 and not self.on_grid):
@@ -208,6 +218,9 @@ class Snow:
         ground = p[1] < 0.0
         if ground or hit:
             ti.atomic_add(self.respawned[1 - ti.cast(ground, ti.i32)], 1)
+            vy0 = 0.0                               # a new flake starts at its still-air fall speed
+            if self.b[None] > 0:
+                vy0 = -GRAVITY / (self.b[None] * self.sigma)
             lo, hi = self.spawn_lo[None], self.spawn_hi[None]
             p = lo + uniform3(self.id[i], sub, 1, self.seed) * (hi - lo)
             u = ti.Vector([0.0, vy0, 0.0])

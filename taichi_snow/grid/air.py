@@ -16,7 +16,8 @@ import numpy as np
 import taichi as ti
 
 from .. import runtime
-from ..lattice import path_point
+from ..binning import min_image
+from ..lattice import min_image as min_image_np, path_point
 from ..movers import Paths
 from ..runtime import fill
 from ..step import Phase
@@ -41,13 +42,6 @@ def building_cells(boxes, shape, h) -> np.ndarray:
             inside[tuple(np.clip(c, 0, np.asarray(shape) - 1))] = True
         solid |= inside
     return solid
-
-
-def _min_image(d, size, periodic):
-    for a in range(3):
-        if periodic[a]:
-            d[..., a] -= size[a] * np.round(d[..., a] / size[a])
-    return d
 
 
 @ti.data_oriented
@@ -106,7 +100,7 @@ class GridAir:
         idx = np.stack(np.meshgrid(*[np.arange(n) for n in self.shape], indexing="ij"), -1)
         centre = (idx + 0.5) * np.asarray(self.h)
         for m in range(self.n_movers):
-            d = _min_image(centre - centres[m], self.size, self.periodic)
+            d = min_image_np(centre - centres[m], self.size, self.periodic)
             hit = (np.einsum("...i,...i", d, d) <= self.mover_radius[m] ** 2) & (solid == FLUID)
             solid[hit] = MOVER
             solid_vel[hit] = vels[m]
@@ -115,10 +109,7 @@ class GridAir:
     # -- geometry for the snow ----------------------------------------------------------------------
     @ti.func
     def min_image(self, d):
-        for a in ti.static(range(3)):
-            if ti.static(self.periodic[a]):
-                d[a] -= self.size[a] * ti.round(d[a] / self.size[a])
-        return d
+        return min_image(d, self.size, self.periodic)
 
     @ti.func
     def cell_of(self, p):

@@ -1,7 +1,7 @@
 """The snow on the grid air: the wind at a flake, and the flakes' reaction on the faces.
 
 A flake reads the wind by trilinear interpolation of each staggered component over the 2x2x2
-faces of Fluid.stencil (no neighbour search), and gives its drag impulse back to the same faces
+faces of Mac.stencils (no neighbour search), and gives its drag impulse back to the same faces
 with the same weights (the transposed interpolation), so air and snow exchange momentum exactly:
 
     du_face = -alpha_b (spacing^3 / (hx hy hz)) sum_i w_face(r_i) J_i,   J_i = u_i' - u_i - g dt
@@ -36,40 +36,42 @@ class Coupling:
         hx, hy, hz = self.fluid.h
         self.volume_ratio = float(spacing) ** 3 / (hx * hy * hz)     # a flake's air-particle volume, in cells
         self.atomic = Coupling.force_atomic or cfg.atomic
-        self.sums = (ChunkSums(1, count, self.n_faces, cfg.chunks, self.atomic, serial)
+        self.sums = (ChunkSums(1, count, self.n_faces, cfg.chunks, self.atomic, serial, ranged=True)
                      if self.reacts else None)
 
     @ti.func
-    def face_index(self, a: ti.template(), J):
+    def face_index(self, a: ti.template(), x, y, z):
         n = ti.static(self.face_shapes[a])
-        return ti.static(self.offsets[a]) + (J[0] * n[1] + J[1]) * n[2] + J[2]
+        return ti.static(self.offsets[a]) + (x * n[1] + y) * n[2] + z
 
     @ti.func
-    def wind(self, p):
-        """The air's velocity at p: each component trilinear over its stencil's 8 faces."""
-        out = ti.Vector([0.0, 0.0, 0.0])
-        for a in ti.static(range(3)):
-            base, frac = self.fluid.stencil(a, p)
-            v = 0.0
-            for d in ti.static(ti.grouped(ti.ndrange(2, 2, 2))):
-                w = 1.0
-                for b in ti.static(range(3)):
-                    w *= frac[b] if d[b] else 1.0 - frac[b]
-                v += w * self.fluid.u[a][self.fluid.wrap_face(a, base + d)]
-            out[a] = v
-        return out
+    def stencils(self, p):
+        """The faces and weights each component blends at p (Mac.stencils): once per flake."""
+        return self.fluid.stencils(p)
 
     @ti.func
-    def splat(self, i, p, J):
-        """Flake i's drag impulse J (velocity change), at p, onto the faces that gave it the wind."""
+    def wind(self, idx, frac):
+        """The air's velocity at the flake: each component trilinear over its stencil's 8 faces."""
+        return self.fluid.gather(self.fluid.u, idx, frac)
+
+    @ti.func
+    def weight(self, frac, a: ti.template(), d: ti.template()):
+        w = 1.0
+        for b in ti.static(range(3)):
+            w *= frac[a, b] if ti.static(d[b]) else 1.0 - frac[a, b]
+        return w
+
+    @ti.func
+    def splat(self, i, idx, frac, J):
+        """Flake i's drag impulse J (velocity change) onto the faces that gave it the wind, with
+        the same weights; the chunk's span of faces grows to hold them."""
+        lo, hi = self.n_faces, -1
         for a in ti.static(range(3)):
-            base, frac = self.fluid.stencil(a, p)
             for d in ti.static(ti.grouped(ti.ndrange(2, 2, 2))):
-                w = 1.0
-                for b in ti.static(range(3)):
-                    w *= frac[b] if d[b] else 1.0 - frac[b]
-                j = self.face_index(a, self.fluid.wrap_face(a, base + d))
-                self.sums.add(i, j, ti.Vector([w * J[a]]))
+                j = self.face_index(a, idx[a, d[0]], idx[a, 2 + d[1]], idx[a, 4 + d[2]])
+                self.sums.add(i, j, ti.Vector([self.weight(frac, a, d) * J[a]]))
+                lo, hi = ti.min(lo, j), ti.max(hi, j)
+        self.sums.cover(i, lo, hi)
 
     @ti.func
     def reaction(self, alpha_b):
@@ -78,5 +80,6 @@ class Coupling:
         for a in ti.static(range(3)):
             ti.loop_config(serialize=self.sums.serial_take)
             for I in ti.grouped(ti.ndrange(*self.face_shapes[a])):
-                s = self.sums.take(self.face_index(a, I))
+                s = self.sums.take(self.face_index(a, I[0], I[1], I[2]))
                 self.fluid.u[a][I] += c * s[0]
+        self.sums.reset()

@@ -19,7 +19,7 @@ import taichi as ti
 
 from .. import runtime
 from .advect import Advection
-from .mac import Mac
+from .mac import Mac, wrap_index
 from .pressure import Pressure
 
 SLIPS = ("free", "no-slip")
@@ -53,12 +53,12 @@ class Fluid(Mac):
         self.solid = runtime.field(ti.i32, self.shape)
         self.solid_vel = runtime.vector(3, float, self.shape)
         self.wall_vel = runtime.vector(3, float, 6)
-        faces = sum(int(np.prod(s)) for s in self.face_shapes)
+        faces = max(int(np.prod(s)) for s in self.face_shapes)      # each loop runs over one component
         self.serial_faces = runtime.serial(faces, FACE_NS)
         self.serial_cells = runtime.serial(self.cells, 10.0)
         self.adv = Advection(self, advection, viscosity, self.serial_faces)
         self.pressure = Pressure(self, tolerance, max_iterations, preconditioner)
-        self.speed = runtime.field(float, ())
+        self.speed = runtime.field(float, ())       # the largest cell speed squared (max_speed)
         self.solves = 0
         self.total_iterations = 0
         self.last_iterations = 0
@@ -76,7 +76,7 @@ class Fluid(Mac):
         J = I
         J[a] = I[a] - 1
         if ti.static(self.periodic[a]):
-            J[a] = (J[a] + self.shape[a]) % self.shape[a]
+            J[a] = wrap_index(J[a], self.shape[a])
         return J
 
     @ti.func
@@ -116,8 +116,8 @@ class Fluid(Mac):
                 lo_b = lo
                 lo_b[b] = lo[b] + 1
                 if ti.static(self.periodic[b]):
-                    hi_b[b] = hi_b[b] % self.shape[b]
-                    lo_b[b] = lo_b[b] % self.shape[b]
+                    hi_b[b] = wrap_index(hi_b[b], self.shape[b])
+                    lo_b[b] = wrap_index(lo_b[b], self.shape[b])
                 v[b] = 0.25 * (self.u[b][I] + self.u[b][hi_b] + self.u[b][lo] + self.u[b][lo_b])
         return v
 
@@ -128,7 +128,7 @@ class Fluid(Mac):
             J = I
             J[a] = I[a] + 1
             if ti.static(self.periodic[a]):
-                J[a] = J[a] % self.shape[a]
+                J[a] = wrap_index(J[a], self.shape[a])
             d += (self.u[a][J] - self.u[a][I]) * ti.static(1.0 / self.h[a])
         return d
 
@@ -177,7 +177,7 @@ class Fluid(Mac):
                     J[b] = I[b] + s
                     ok = True
                     if ti.static(self.periodic[b]):
-                        J[b] = (J[b] + self.shape[b]) % self.shape[b]
+                        J[b] = wrap_index(J[b], self.shape[b])
                     else:
                         ok = 0 <= J[b] < self.shape[b]
                     if ok:
@@ -279,7 +279,7 @@ class Fluid(Mac):
     def max_speed(self) -> float:
         """The largest cell-centred speed."""
         self._max_speed()
-        return float(self.speed[None])
+        return math.sqrt(float(self.speed[None]))
 
     @ti.kernel
     def _max_speed(self):
@@ -292,9 +292,11 @@ class Fluid(Mac):
                 J = I
                 J[a] = I[a] + 1
                 if ti.static(self.periodic[a]):
-                    J[a] = J[a] % self.shape[a]
+                    J[a] = wrap_index(J[a], self.shape[a])
                 v[a] = 0.5 * (self.u[a][I] + self.u[a][J])
-            ti.atomic_max(self.speed[None], v.norm())
+            v2 = v.norm_sqr()
+            if v2 > self.speed[None]:           # atomics (compare-exchange on a CPU) only when it grows
+                ti.atomic_max(self.speed[None], v2)
 
     def fields(self) -> dict:
         """Everything a checkpoint needs: the face velocities and the pressure (warm start)."""

@@ -19,6 +19,19 @@ def face_shape(shape, periodic, a: int) -> tuple:
     return tuple(n + (1 if (b == a and not periodic[b]) else 0) for b, n in enumerate(shape))
 
 
+@ti.func
+def wrap_index(i, n: ti.template()):
+    """i % n (in [0, n)) for a periodic axis; an index one period out costs no division."""
+    j = i
+    if j < 0:
+        j += n
+    elif j >= n:
+        j -= n
+    if j < 0 or j >= n:
+        j = i % n
+    return j
+
+
 @ti.data_oriented
 class Mac:
     """Geometry of the staggered grid; the fields (u, wall_vel) belong to the subclass."""
@@ -44,7 +57,7 @@ class Mac:
         J = I
         for b in ti.static(range(3)):
             if ti.static(self.periodic[b]):
-                J[b] = I[b] % self.shape[b]
+                J[b] = wrap_index(I[b], self.shape[b])
             else:
                 J[b] = ti.min(ti.max(I[b], 0), self.shape[b] - 1)
         return J
@@ -56,7 +69,7 @@ class Mac:
         for b in ti.static(range(3)):
             n = ti.static(self.face_shapes[a][b])
             if ti.static(self.periodic[b]):
-                J[b] = I[b] % n
+                J[b] = wrap_index(I[b], n)
             else:
                 J[b] = ti.min(ti.max(I[b], 0), n - 1)
         return J
@@ -82,7 +95,9 @@ class Mac:
     def axis_stencil(self, a: ti.template(), b: ti.template(), pb):
         """Along axis b, for u[a] at coordinate pb: k, the lower face index before wrapping (-1 or
         n - 1 on a transverse wall axis means one of the two is the ghost beyond the wall), the
-        two face indices blended (wrapped, or the ghost mirrored inside), and the upper weight."""
+        two face indices blended (wrapped, or the ghost mirrored inside), and the upper weight.
+        Beyond a wall the face is mirrored inside (the free-slip ghost), so the 2x2x2 weights sum
+        to 1 over faces of the grid: the transposed weights of a splat conserve what is splatted."""
         n = ti.static(self.face_shapes[a][b])
         x = pb * ti.static(1.0 / self.h[b]) - ti.static(0.0 if b == a else 0.5)
         if ti.static(not self.periodic[b]):
@@ -97,25 +112,16 @@ class Mac:
         w = x - fb
         i0, i1 = k, k + 1
         if ti.static(self.periodic[b]):
-            i0 = (k % n + n) % n
-            i1 = (i0 + 1) % n
+            i0 = ti.min(ti.max(wrap_index(k, n), 0), n - 1)   # a stray p (NaN) still reads in bounds
+            i1 = i0 + 1
+            if i1 >= n:
+                i1 = 0
         elif ti.static(b != a):
             i0, i1 = ti.max(k, 0), ti.min(k + 1, n - 1)
+        else:
+            i0 = ti.min(ti.max(k, 0), n - 2)            # in bounds for a stray p too
+            i1 = i0 + 1
         return k, i0, i1, w
-
-    @ti.func
-    def stencil(self, a: ti.template(), p):
-        """The 2x2x2 faces of u[a] that sample() blends at p (p inside the domain): face
-        wrap_face(a, base + d) has weight prod_b (frac_b if d_b else 1 - frac_b). Beyond a wall
-        the face is mirrored inside (the free-slip ghost), so the weights sum to 1 over faces of
-        the grid: the transposed weights of a splat conserve what is splatted."""
-        base = ti.Vector([0, 0, 0])
-        frac = ti.Vector([0.0, 0.0, 0.0])
-        for b in ti.static(range(3)):
-            k, _, _, w = self.axis_stencil(a, b, p[b])
-            base[b] = k
-            frac[b] = w
-        return base, frac
 
     @ti.func
     def wall_ghost(self, a: ti.template(), b: ti.template(), k, up: ti.template(), val):
@@ -170,8 +176,47 @@ class Mac:
     @ti.func
     def sample_from(self, g: ti.template(), p):
         """The velocity of the face fields g (a tuple of 3) at p."""
-        return ti.Vector([self.sample_comp(0, g[0], p), self.sample_comp(1, g[1], p),
-                          self.sample_comp(2, g[2], p)])
+        out = ti.Vector([0.0, 0.0, 0.0])
+        if ti.static(not self.no_slip_walls):
+            idx, frac = self.stencils(p)
+            out = self.gather(g, idx, frac)
+        else:
+            out = ti.Vector([self.sample_comp(0, g[0], p), self.sample_comp(1, g[1], p),
+                             self.sample_comp(2, g[2], p)])
+        return out
+
+    @ti.func
+    def stencils(self, p):
+        """For each component a, the 2x2x2 faces of u[a] blended at p (axis_stencil, with the
+        free-slip ghosts): idx[a, 2b + d] the face index along b, frac[a, b] the upper weight.
+        Along b, u[b]'s faces sit on cell faces and the other two's at cell centres, so six
+        axis stencils serve all three components."""
+        idx = ti.Matrix.zero(ti.i32, 3, 6)
+        frac = ti.Matrix.zero(float, 3, 3)
+        for b in ti.static(range(3)):
+            _, n0, n1, nw = self.axis_stencil(b, b, p[b])
+            _, c0, c1, cw = self.axis_stencil((b + 1) % 3, b, p[b])
+            for a in ti.static(range(3)):
+                if ti.static(a == b):
+                    idx[a, 2 * b], idx[a, 2 * b + 1], frac[a, b] = n0, n1, nw
+                else:
+                    idx[a, 2 * b], idx[a, 2 * b + 1], frac[a, b] = c0, c1, cw
+        return idx, frac
+
+    @ti.func
+    def gather(self, g: ti.template(), idx, frac):
+        """The velocity of face fields g over stencils (idx, frac): per component, trilinear as
+        nested lerps (sample_comp's free-slip arithmetic, so the same bits)."""
+        out = ti.Vector([0.0, 0.0, 0.0])
+        for a in ti.static(range(3)):
+            f = ti.static(g[a])
+            x0, x1, y0, y1, z0, z1 = idx[a, 0], idx[a, 1], idx[a, 2], idx[a, 3], idx[a, 4], idx[a, 5]
+            wx, wy, wz = frac[a, 0], frac[a, 1], frac[a, 2]
+            out[a] = ((1.0 - wx) * ((1.0 - wy) * ((1.0 - wz) * f[x0, y0, z0] + wz * f[x0, y0, z1])
+                                    + wy * ((1.0 - wz) * f[x0, y1, z0] + wz * f[x0, y1, z1]))
+                      + wx * ((1.0 - wy) * ((1.0 - wz) * f[x1, y0, z0] + wz * f[x1, y0, z1])
+                              + wy * ((1.0 - wz) * f[x1, y1, z0] + wz * f[x1, y1, z1])))
+        return out
 
     @ti.func
     def clamp_pos(self, p):

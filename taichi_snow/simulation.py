@@ -145,13 +145,14 @@ class Simulation:
         the collision distance in a substep; and the repulsion's stiffness, omega h under
         STIFFNESS_LIMIT with omega^2 ~ alpha x NEIGHBOURS (and nu h under it)."""
         n = self.substeps
+        grid_speed = self.grid.max_speed() if self.grid is not None else 0.0    # one launch, read once
         if self.grid is not None:      # the grid's own limits (its viscosity's), for either integrator
-            n = max(n, int(self.grid.substeps(self.dt)))
+            n = max(n, int(self.grid.substeps(self.dt, grid_speed)))
         if not self.stable:
             return int(min(n, MAX_SUBSTEPS))
         s = float(self.scene.domain.spacing) if self.grid is None else float(min(self.grid.h))
         vmax = max(self.air.max_speed() if self.air is not None else 0.0,
-                   self.grid.max_speed() if self.grid is not None else 0.0,
+                   grid_speed,
                    self._snow_speed() if self.snow.count else 0.0)
         n = max(n, int(np.ceil(self.dt * vmax / (CFL * s))))
         if self.movers is not None:   # no tunnelling: a mover moves at most the collision distance

@@ -195,14 +195,14 @@ class GridAir:
         return out
 
     # -- the step's limits and the readouts (host) ---------------------------------------------------
-    def substeps(self, dt) -> int:
+    def substeps(self, dt, air_speed=None) -> int:
         """The least substeps for a step of dt: the explicit viscosity limit, and no air (nor mover)
-        moving more than GRID_CFL cells in a substep."""
+        moving more than GRID_CFL cells in a substep. air_speed: max_speed(), if the caller has it."""
         n = 1
         limit = self.fluid.max_stable_dt()
         if math.isfinite(limit) and limit > 0:
             n = max(n, math.ceil(dt / limit))
-        v = max(self.max_speed(), self.mover_speed)
+        v = max(self.max_speed() if air_speed is None else air_speed, self.mover_speed)
         if math.isfinite(v):
             n = max(n, math.ceil(dt * v / (GRID_CFL * min(self.h))))
         return int(n)

@@ -189,6 +189,8 @@ class Snow:
             u = u + dt * (-self.b[None] * (u * acc[3] - su) + g)
         if ti.static(self.on_grid and self.sums_reaction):   # the drag impulse, back to the faces
             self.coupling.splat(i, p, u - self.vel[i] - g * dt)
+        if ti.static(self.on_grid and self.air.disperses):   # the unresolved eddies' random walk
+            p = p + self.air.dispersal(p, uniform3(self.id[i], sub, 2, self.seed), dt)
         p = p + u * dt
         hit = acc[4] > 0.0
         if ti.static(len(self.boxes) > 0 and not self.on_grid):

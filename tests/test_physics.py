@@ -188,13 +188,7 @@ def test_building_stops_snow_and_shelters_its_lee(scene_path, model):
     assert metrics.lee_ratio(snaps, box, "air") < 0.95
 
 
-SKIRT_ON_GRID = pytest.mark.xfail(strict=True, reason=(
-    "measured: on the grid the dense column (mass loading ~1.7) falls as a narrow jet at ~16 m/s and its flakes "
-    "reach the floor before the outflow spreads them: ground spread 0.98 m vs column 0.94 m and top 1.65 m "
-    "(4 m cells); the same at 2 m cells, with no-slip walls, and with kinematic viscosity 2 or 8 m^2/s"))
-
-
-@pytest.mark.parametrize("model", ["particles", pytest.param("grid", marks=SKIRT_ON_GRID)])
+@pytest.mark.parametrize("model", MODELS)
 def test_sealed_snow_fans_out_like_a_skirt(scene_path, model):
     """Seed 3.2.6: the falling column drags the air down; it spreads along the ground.
 

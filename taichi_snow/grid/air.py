@@ -6,6 +6,8 @@ The meanings (scenes/README.md):
     faces inside its region at full strength (wind.Wind.face_accel); gusts as for particles;
   - a building's solid cells are those whose centre lies in its box; a box that covers no cell
     centre makes solid the one cell holding its centre, so no building vanishes;
+  - the snow's dispersion by the eddies smaller than a cell: a random walk of diffusivity
+    K = (C_s Delta)^2 |S| (grid/turbulence.py; `air.smagorinsky` = C_s, 0 switches it off);
   - a mover is a solid sphere of radius max(radius, 0.5 min(h)) centred on its path point at the
     end of the substep: the cells whose centre it holds are solid with its velocity, which the
     projection imposes on their faces, so the flow goes round it and leaves a wake.
@@ -21,6 +23,7 @@ from ..movers import Paths
 from ..runtime import fill
 from ..step import Phase
 from .fluid import Fluid, grid_shape
+from .turbulence import Dispersion
 
 GRID_CFL = 1.0         # the largest displacement in a substep, in cells (air or mover)
 CELL_NS = 10           # per cell and substep, for choosing serial loops
@@ -66,6 +69,9 @@ class GridAir:
                            max_iterations=int(air.max_iterations), slip=air.slip,
                            moving_solids=self.n_movers > 0, solids=bool(self.boxes) or self.n_movers > 0)
         self.h = tuple(float(x) for x in self.fluid.h)
+        self.disperses = scene.snow.count > 0 and float(air.smagorinsky) > 0   # the snow's subgrid random walk
+        self.dispersion = (Dispersion(self.fluid, runtime.serial(int(np.prod(self.shape)), CELL_NS), float(air.smagorinsky))
+                           if self.disperses else None)
         self.wind = wind
         self.has_wind = wind is not None and wind.n > 0
         self.collides = cfg.collides
@@ -147,6 +153,11 @@ class GridAir:
     def sample(self, p):
         return self.fluid.sample(p)
 
+    @ti.func
+    def dispersal(self, p, U, dt):
+        """A flake's random displacement by the unresolved eddies (grid/turbulence.py)."""
+        return self.dispersion.dispersal(p, U, dt)
+
     # -- the phases: ti.funcs of (t, dt, sub, step), in step order ---------------------------------
     @ti.func
     def solids(self, t, dt, sub, step):
@@ -201,6 +212,9 @@ class GridAir:
         out.append(Phase("enforce", "air", self.fluid.enforce, "solid and wall faces take the solid's velocity"))
         out.append(Phase("project", "air", self.project, "lap p = div u / dt, u -= dt grad p (to tolerance)",
                          host=True))
+        if self.disperses:
+            out.append(Phase("grid eddies", "air", self.dispersion.update,
+                             "K = (C_s Delta)^2 |S| / Sc_t on fluid cells, for the snow's random walk"))
         return out
 
     # -- the step's limits and the readouts (host) ---------------------------------------------------

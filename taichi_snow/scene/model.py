@@ -118,6 +118,7 @@ class AirCfg(_Cfg):
     advection: str = D("air.advection")
     kinematic_viscosity: float = D("air.kinematic_viscosity")
     slip: str = D("air.slip")
+    smagorinsky: float = D("air.smagorinsky")
     tolerance: float = D("air.tolerance")
     max_iterations: int = D("air.max_iterations")
 

@@ -54,6 +54,7 @@ class Snow:
         self.count = scene.snow.count
         self.air = air                                  # None for the conventional foil; the GridAir on a grid
         self.on_grid = cfg.grid
+        self.disperses = self.on_grid and air.disperses     # grid/turbulence.py
         self.has_air = air is not None and not self.on_grid    # air particles
         self.size = tuple(float(s) for s in scene.domain.size)
         self.periodic = tuple(periodic)
@@ -189,7 +190,7 @@ class Snow:
             u = u + dt * (-self.b[None] * (u * acc[3] - su) + g)
         if ti.static(self.on_grid and self.sums_reaction):   # the drag impulse, back to the faces
             self.coupling.splat(i, p, u - self.vel[i] - g * dt)
-        if ti.static(self.on_grid and self.air.disperses):   # the unresolved eddies' random walk
+        if ti.static(self.disperses):   # on the grid: the unresolved eddies' random walk
             p = p + self.air.dispersal(p, uniform3(self.id[i], sub, 2, self.seed), dt)
         p = p + u * dt
         hit = acc[4] > 0.0

@@ -13,7 +13,7 @@ SHEAR = 0.5          # 1/s: u_x = SHEAR * y, an exact steady flow between free-s
 
 def scene(**over):
     d = {"name": "eddies", "seed": 5, "time": {"dt": DT},
-         "air": {"model": "grid"},
+         "air": {"model": "grid", "smagorinsky": 0.17},
          "snow": {"count": 4000, "reaction": 0.0, "fall_speed": 1.0, "initial": "spawn",
                   "spawn": {"min": [10, 22, 26], "max": [42, 26, 26]}}}
     for key, value in over.items():

@@ -69,14 +69,14 @@ class GridAir:
                            max_iterations=int(air.max_iterations), slip=air.slip,
                            moving_solids=self.n_movers > 0, solids=bool(self.boxes) or self.n_movers > 0)
         self.h = tuple(float(x) for x in self.fluid.h)
-        self.disperses = scene.snow.count > 0 and float(air.smagorinsky) > 0   # the snow's subgrid random walk
-        self.dispersion = (Dispersion(self.fluid, runtime.serial(int(np.prod(self.shape)), CELL_NS), float(air.smagorinsky))
-                           if self.disperses else None)
         self.wind = wind
         self.has_wind = wind is not None and wind.n > 0
         self.collides = cfg.collides
         self.serial_cells = runtime.serial(int(np.prod(self.shape)), CELL_NS)
         self.serial_faces = runtime.serial(3 * int(np.prod(self.shape)), CELL_NS)
+        self.disperses = scene.snow.count > 0 and float(air.smagorinsky) > 0   # the snow's subgrid random walk
+        self.dispersion = (Dispersion(self.fluid, self.serial_cells, float(air.smagorinsky))
+                           if self.disperses else None)
         cd = float(scene.snow.collision_distance)
         self.cd = cd
         fixed = building_cells(self.boxes, self.shape, self.h)

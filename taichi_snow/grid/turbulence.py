@@ -38,6 +38,9 @@ class Dispersion:
         self.coef = (c_s * delta) ** 2 / schmidt          # K = coef |S|
         self.serial = serial
         self.K = runtime.field(float, self.shape)         # cell-centred diffusivity, m^2/s
+        # (dt, 2 dt), made once per substep before the flakes read them: fast_math may regroup a
+        # product of loop invariants differently in the fused and the profiled step (see snow.py)
+        self.dts = runtime.vector(2, float, ())
 
     @ti.func
     def centre(self, a: ti.template(), J):
@@ -52,8 +55,9 @@ class Dispersion:
 
     @ti.func
     def update(self, t, dt, sub, step):
-        """K = coef |S| on fluid cells (0 elsewhere), from the projected velocity."""
+        """K = coef |S| on fluid cells (0 elsewhere), from the projected velocity; and dt."""
         f = self.f
+        self.dts[None] = ti.Vector([dt, 2.0 * dt])
         ti.loop_config(serialize=self.serial)
         for I in ti.grouped(ti.ndrange(*self.shape)):
             k = 0.0
@@ -112,4 +116,5 @@ class Dispersion:
                         g *= w[b] if ti.static(d[b]) else 1.0 - w[b]
                 grad[c] += g * v * slope[c]
         xi = (U * 2.0 - 1.0) * UNIT_VARIANCE
-        return grad * dt + ti.sqrt(2.0 * ti.max(k, 0.0) * dt) * xi
+        dts = self.dts[None]
+        return grad * dts[0] + ti.sqrt(dts[1] * ti.max(k, 0.0)) * xi

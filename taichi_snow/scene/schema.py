@@ -124,11 +124,11 @@ SECTIONS = {
         Key("slip", "choice", "free", "Used only by `model: grid`. The tangential condition on building and "
             "mover faces: `free` (the air slides along them) or `no-slip` (it takes the solid's velocity). The "
             "domain's walls, ground and lid are always free-slip.", options=SLIPS),
-        Key("smagorinsky", "number", 0.17, "Used only by `model: grid`. The Smagorinsky constant C_s of the "
+        Key("smagorinsky", "number", 0.0, "Used only by `model: grid`. The Smagorinsky constant C_s of the "
             "snow's dispersion by the eddies smaller than a cell: each flake also takes the random walk of a "
             "tracer of diffusivity `K = (C_s * Delta)^2 * |S|` (`Delta` the cell's size, `|S|` the resolved "
-            "strain rate), 0 in still or uniform air. `0.17` is Lilly's value; `0` switches it off (compiled "
-            "out). See \"Air on a grid\".", ge=0),
+            "strain rate), 0 in still or uniform air. `0.17` is Lilly's value (the sealed scene sets it); the "
+            "default `0` switches it off (compiled out). See \"Air on a grid\".", ge=0),
         Key("tolerance", "number", 1e-3, "Used only by `model: grid`. The pressure solve stops when the "
             "largest `|div u|` of any fluid cell is at most this.", unit="1/s", gt=0),
         Key("max_iterations", "integer", 200, "Used only by `model: grid`. The pressure solve's iteration cap "

@@ -130,17 +130,7 @@ def test_pressure_equals_direct_sparse_solve():
     f.solid.from_numpy(solid)
     set_faces(f, random_faces(f, 2))
     f._enforce()
-    faces = f.faces_numpy()
-    want = direct_projection(f, faces, solid)
-    f.project()
-    got = f.faces_numpy()
-    scale = max(np.abs(w).max() for w in want)
-    err = 0.0
-    for a in range(3):   # faces inside the block are sampling ghosts, not part of the solve
-        inside = (solid != 0) & (np.roll(solid, 1, axis=a) != 0)
-        if not f.periodic[a]:
-            inside = np.concatenate([inside, np.take(inside, [0], axis=a) & False], axis=a)
-        err = max(err, np.abs(got[a] - want[a])[~inside].max())
+    err, scale, _ = projected_error(f, solid)
     assert err <= 2e-4 * scale, err
 
 

@@ -129,16 +129,14 @@ class Case:
         self.f.pressure.phi.fill(0.0)
         if self.mf:
             self.mf.reset()
-        ti.sync()
-        t0 = time.perf_counter()
-        n = self.solve()
-        ti.sync()
-        dt = time.perf_counter() - t0
-        self.f._apply_pressure()
-        return dt, n
+        return self.timed_solve()
 
     def warm(self):
         self.f._pre(DT)
+        return self.timed_solve()
+
+    def timed_solve(self):
+        """(seconds, iterations) of one solve; the pressure is then applied to the faces."""
         ti.sync()
         t0 = time.perf_counter()
         n = self.solve()

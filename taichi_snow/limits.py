@@ -37,10 +37,11 @@ CELL_BYTES = 2 * INT         # per grid cell: cell_count and cell_start
 # MacCormack's backward copy); per cell the pressure, the divergence, the CG vectors (r, z, d, q),
 # the solid flag and the solid velocity; the multigrid levels below the finest add ~1/7 of the cells
 # (1/8 + 1/64 + ...) with their own few vectors. Measured (tests/test_limits.py counts every field a
-# grid Simulation makes): 29.2 floats per cell with every option on (MacCormack, viscosity, moving
-# solids, no-slip), the per-chunk sums and the sort counted apart (below); 36 keeps ~20 % on top.
-GRID_FLOATS_PER_CELL = 36
-GRID_CELL_BYTES = GRID_FLOATS_PER_CELL * FLOAT   # 288 B (144 B at f32)
+# grid Simulation makes): 38.9 floats per cell with every option on (MacCormack, viscosity, moving
+# solids, no-slip, the subgrid dispersion's K, the one-launch pressure solve's flat levels), the
+# per-chunk sums and the sort counted apart (below); 46 keeps ~20 % on top.
+GRID_FLOATS_PER_CELL = 46
+GRID_CELL_BYTES = GRID_FLOATS_PER_CELL * FLOAT   # 368 B (184 B at f32)
 # The snow's reaction on the grid (grid/coupling.py): per face, one float for each of the per-chunk
 # sums' rows (accumulate.ChunkSums(1, flakes, faces, chunks)), when the scene reacts.
 GRID_REACTION_FACE_BYTES = MAX_CHUNKS * FLOAT

@@ -103,7 +103,7 @@ class Watchdog:
         self.first = runtime.field(ti.i32, (2, len(QUANTITIES)))   # [air|snow, quantity] -> lowest index
         self.worst = runtime.field(float, (2, len(QUANTITIES)))   # in that step: top speed, or distance out
         self.max_speed = runtime.field(float, ())       # the speed bound, m/s
-        self.peak = runtime.field(float, 2)           # [air|snow] top speed^2 in the last scan; -1: none yet
+        self.peak = runtime.field(float, ())          # the flakes' top speed^2 in the last scan; -1: none yet
         self.n_air = sim.air.count if sim.air is not None else 0
         self.n_free = sim.air.n_free if sim.air is not None else 0
         self.air = sim.air
@@ -120,7 +120,7 @@ class Watchdog:
         runtime.fill(self.failed_step, NONE)
         runtime.fill(self.first, np.full((2, len(QUANTITIES)), NONE, np.int32))
         runtime.fill(self.max_speed, self.bound)
-        runtime.fill(self.peak, [-1.0, -1.0])
+        runtime.fill(self.peak, -1.0)
 
     def update_bound(self):
         """The derived bound for the live wind strength, alpha and b (sliders change them)."""
@@ -134,14 +134,15 @@ class Watchdog:
     @ti.func
     def _scan(self, pos: ti.template(), vel: ti.template(), n, n_moving, who, step, flakes: ti.template()):
         vmax2 = self.max_speed[None] ** 2
-        self.peak[who] = 0.0
+        if ti.static(flakes):
+            self.peak[None] = 0.0
         ti.loop_config(serialize=self.serial)
         for i in range(n):
             p, v = pos[i], vel[i]
-            if i < n_moving:   # the top speed, for the stable step's CFL: atomics only when it grows
+            if ti.static(flakes):   # the top speed, for the stable step's CFL: atomics only when it grows
                 v2 = v.norm_sqr()
-                if v2 > self.peak[who]:
-                    ti.atomic_max(self.peak[who], v2)
+                if v2 > self.peak[None]:
+                    ti.atomic_max(self.peak[None], v2)
             q = -1
             how_bad = 0.0
             if not finite(p):
@@ -216,7 +217,7 @@ class Watchdog:
 
     def snow_speed(self):
         """The flakes' top speed at the last scan (the end of the last substep), or None before any."""
-        v = float(self.peak[1])
+        v = float(self.peak[None])
         return None if v < 0.0 else v ** 0.5
 
     def poll(self):

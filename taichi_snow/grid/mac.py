@@ -32,6 +32,15 @@ def wrap_index(i, n: ti.template()):
     return j
 
 
+@ti.func
+def trilinear(f: ti.template(), x0, x1, y0, y1, z0, z1, wx, wy, wz):
+    """f blended over the 8 indices (x0|x1, y0|y1, z0|z1) with upper weights w, as nested lerps."""
+    return ((1.0 - wx) * ((1.0 - wy) * ((1.0 - wz) * f[x0, y0, z0] + wz * f[x0, y0, z1])
+                          + wy * ((1.0 - wz) * f[x0, y1, z0] + wz * f[x0, y1, z1]))
+            + wx * ((1.0 - wy) * ((1.0 - wz) * f[x1, y0, z0] + wz * f[x1, y0, z1])
+                    + wy * ((1.0 - wz) * f[x1, y1, z0] + wz * f[x1, y1, z1])))
+
+
 @ti.data_oriented
 class Mac:
     """Geometry of the staggered grid; the fields (u, wall_vel) belong to the subclass."""
@@ -143,10 +152,7 @@ class Mac:
         kz, z0, z1, wz = self.axis_stencil(a, 2, p[2])
         v = 0.0
         if ti.static(not self.no_slip_walls):
-            v = ((1.0 - wx) * ((1.0 - wy) * ((1.0 - wz) * f[x0, y0, z0] + wz * f[x0, y0, z1])
-                               + wy * ((1.0 - wz) * f[x0, y1, z0] + wz * f[x0, y1, z1]))
-                 + wx * ((1.0 - wy) * ((1.0 - wz) * f[x1, y0, z0] + wz * f[x1, y0, z1])
-                         + wy * ((1.0 - wz) * f[x1, y1, z0] + wz * f[x1, y1, z1])))
+            v = trilinear(f, x0, x1, y0, y1, z0, z1, wx, wy, wz)
         else:
             for d in ti.static(ti.grouped(ti.ndrange(2, 2, 2))):
                 wt = (wx if ti.static(d[0]) else 1.0 - wx) * (wy if ti.static(d[1]) else 1.0 - wy) \
@@ -205,17 +211,13 @@ class Mac:
 
     @ti.func
     def gather(self, g: ti.template(), idx, frac):
-        """The velocity of face fields g over stencils (idx, frac): per component, trilinear as
-        nested lerps (sample_comp's free-slip arithmetic, so the same bits)."""
+        """The velocity of face fields g over stencils (idx, frac): per component, trilinear
+        (sample_comp's free-slip arithmetic, so the same bits)."""
         out = ti.Vector([0.0, 0.0, 0.0])
         for a in ti.static(range(3)):
             f = ti.static(g[a])
             x0, x1, y0, y1, z0, z1 = idx[a, 0], idx[a, 1], idx[a, 2], idx[a, 3], idx[a, 4], idx[a, 5]
-            wx, wy, wz = frac[a, 0], frac[a, 1], frac[a, 2]
-            out[a] = ((1.0 - wx) * ((1.0 - wy) * ((1.0 - wz) * f[x0, y0, z0] + wz * f[x0, y0, z1])
-                                    + wy * ((1.0 - wz) * f[x0, y1, z0] + wz * f[x0, y1, z1]))
-                      + wx * ((1.0 - wy) * ((1.0 - wz) * f[x1, y0, z0] + wz * f[x1, y0, z1])
-                              + wy * ((1.0 - wz) * f[x1, y1, z0] + wz * f[x1, y1, z1])))
+            out[a] = trilinear(f, x0, x1, y0, y1, z0, z1, frac[a, 0], frac[a, 1], frac[a, 2])
         return out
 
     @ti.func

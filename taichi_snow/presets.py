@@ -51,8 +51,8 @@ BY_ID = {p.id: p for p in POINTS + [REFERENCE]}
 
 PRESETS = {   # quality -> point id, chosen from the measured Pareto front; see README "Presets"
     "fast": "seed",
-    "balanced": "stable_4m",
-    "accurate": "stable_2m",
+    "balanced": "grid_4m_mc",    # the seed's cost, the air 2.5x closer to the fluid (bench trade, idle)
+    "accurate": "grid_2m_mc",
 }
 SEED = "seed"   # the point a machine times to rescale the measured costs (--budget-ms)
 

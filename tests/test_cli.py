@@ -87,9 +87,12 @@ def test_quality_preset_applies_the_measured_point():
     from taichi_snow.presets import BY_ID, PRESETS, resolve
     base = Scene.load(ROOT / "taichi_snow" / "scenes" / "building.yaml")
     acc = resolve(base.replace(quality="accurate"))
-    assert BY_ID[PRESETS["accurate"]].label == "stable, 2 m" and acc.quality is None
-    assert acc.domain.spacing == 2.0 and acc.domain.cells == (26, 16, 26)
+    assert BY_ID[PRESETS["accurate"]].label == "grid, 2 m, MacCormack" and acc.quality is None
+    assert acc.air.model == "grid" and acc.air.cell == 2.0 and acc.air.advection == "maccormack"
+    assert acc.domain.spacing == 4.0 and acc.domain.cells == (13, 8, 13)
     assert np.allclose(acc.domain.size, [52, 32, 52]) and acc.time.integrator == "stable"
+    bal = resolve(base.replace(quality="balanced"))
+    assert bal.air.model == "grid" and bal.air.cell == 4.0 and bal.air.advection == "maccormack"
     for integ in ("paper", "stable"):
         fast = resolve(base.replace(quality="fast", **{"time.integrator": integ}))
         assert fast.domain.spacing == 4.0 and fast.time.integrator == "paper"

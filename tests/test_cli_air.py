@@ -108,10 +108,15 @@ def test_the_grid_the_flag_asks_for_is_size_checked_with_the_files_line(tmp_path
 
 
 def test_the_flag_comes_before_the_quality_preset_and_the_grid_follows_its_spacing():
-    args = cli.build_parser().parse_args(["simulate", "building", "--air", "grid", "--quality", "accurate"])
+    """`--quality fast` pins the particle air; `--air grid` before it changes the model, and the grid
+    follows the spacing; `accurate` (a grid point) sets its own cell."""
+    args = cli.build_parser().parse_args(["simulate", "building", "--air", "grid", "--quality", "fast"])
     scene, _ = cli._prepare(args)
-    assert scene.air.model == "grid" and scene.domain.spacing == 2.0 and scene.air.cell is None
-    assert limits.grid_shape(scene.domain.size, scene.domain.spacing) == (26, 16, 26)
+    assert scene.air.model == "grid" and scene.domain.spacing == 4.0 and scene.air.cell is None
+    assert limits.grid_shape(scene.domain.size, scene.domain.spacing) == (13, 8, 13)
+    args = cli.build_parser().parse_args(["simulate", "building", "--air", "particles", "--quality", "accurate"])
+    scene, _ = cli._prepare(args)
+    assert scene.air.model == "grid" and scene.air.cell == 2.0
     args = cli.build_parser().parse_args(["run", "mover", "--air", "none"])
     assert cli._prepare(args)[0].air.model == "none"
     assert cli._prepare(cli.build_parser().parse_args(["simulate", "mover"]))[0].air.model == "particles"

@@ -137,7 +137,8 @@ def test_help_lists_every_command_and_bench_describes_its_choices():
 
 
 def test_a_preset_that_makes_the_scene_too_big_is_a_scene_error_before_allocating(capsys, monkeypatch, tmp_path):
-    """The file fits; `--quality accurate` halves the spacing (8x the air) and no longer does."""
+    """The file fits; `--quality accurate` (the grid air on 2 m cells: 8x the cells of the 4 m lattice's
+    air) no longer does, and the error names the key that grew."""
     from taichi_snow import Scene, limits, presets
     path = tmp_path / "roomy.yaml"
     path.write_text("name: roomy\n")
@@ -149,4 +150,4 @@ def test_a_preset_that_makes_the_scene_too_big_is_a_scene_error_before_allocatin
     capsys.readouterr()
     assert cli.main(["simulate", str(path), "--quality", "accurate", "--steps", "1"]) == 2
     err = one_line(capsys)
-    assert err.startswith(f"{path}: domain.cells: the scene needs about ") and "more than the" in err
+    assert err.startswith(f"{path}: air.cell: the scene needs about ") and "more than the" in err

@@ -121,6 +121,10 @@ def check_flags(args):
         v = getattr(args, name, None)
         if v is not None and not (v > 0 and v <= hi and math.isfinite(v)):
             raise FlagError(flag, f"must be a number > 0{'' if hi == math.inf else f' and <= {hi:g}'}, got {v}")
+    for flag, name, exts in (("--cover-out", "cover_out", (".png", ".npy")), ("--cover-plot", "cover_plot", (".png",))):
+        v = getattr(args, name, None)
+        if v and Path(v).suffix.lower() not in exts:
+            raise FlagError(flag, f"{v}: must end in {' or '.join(exts)}")
     if getattr(args, "video", None):
         from .render import VIDEO_EXTS
         if Path(args.video).suffix.lower() not in VIDEO_EXTS:
@@ -268,12 +272,20 @@ def _advance(sim, steps, show):
             rest -= n
 
 
+def _check_cover_flags(args, scene):
+    for flag, name in (("--cover-out", "cover_out"), ("--cover-plot", "cover_plot")):
+        if getattr(args, name, None) and scene.cover is None:
+            raise FlagError(flag, f"the scene {scene.name!r} has no snow cover (add a `cover:` section)")
+
+
 def cmd_simulate(args) -> int:
     if args.resume:
         sim = _resume(args)
         scene = sim.scene
+        _check_cover_flags(args, scene)
     else:
         scene, precision = _prepare(args)
+        _check_cover_flags(args, scene)
         from .simulation import Simulation
         sim = Simulation(scene, arch=args.arch, seed=args.seed, precision=precision)
     with sim:
@@ -291,6 +303,13 @@ def cmd_simulate(args) -> int:
         if args.out:
             Path(args.out).parent.mkdir(parents=True, exist_ok=True)
             sim.save(args.out)
+        if args.cover_out or args.cover_plot:
+            from .cover import maps
+            snap = sim.snapshot()
+            if args.cover_out:
+                maps.write_height(args.cover_out, snap["cover_depth"])
+            if args.cover_plot:
+                maps.plot_depth(args.cover_plot, snap, scene, sim.cover.open)
     if args.json:
         print(json.dumps(stats))
     else:
@@ -304,6 +323,10 @@ def cmd_simulate(args) -> int:
             print(f"  grid {' x '.join(str(n) for n in stats['grid_cells'])}: divergence max "
                   f"{stats['divergence_max']:.3g}, rms {stats['divergence_rms']:.3g} 1/s after projection, "
                   f"{stats['pressure_iterations']:.1f} pressure iterations per solve")
+        if "cover_mean_depth_m" in stats:
+            print(f"  cover: mean {100 * stats['cover_mean_depth_m']:.2f} cm on open ground, max "
+                  f"{100 * stats['cover_max_depth_m']:.2f} cm, {stats['cover_volume_m3']:.3g} m^3, "
+                  f"{stats['snow_deposited']} flakes settled")
         if args.out:
             print(f"wrote checkpoint {args.out}")
     if not stats["finite"]:
@@ -495,6 +518,9 @@ def build_parser() -> argparse.ArgumentParser:
     s.add_argument("--export", metavar="DIR", help="write particle frames (kind, velocity) to DIR")
     s.add_argument("--format", choices=["ply", "npz"], default="ply")
     s.add_argument("--every", type=int, default=1, help="export every K steps")
+    s.add_argument("--cover-out", metavar="F.png|F.npy", help="write the cover's height map at the end "
+                   "(16-bit PNG in mm, or NumPy metres; rows along z)")
+    s.add_argument("--cover-plot", metavar="F.png", help="draw the ground's snow over the open-ground mean (h/h0)")
 
     r = command("run", cmd_run)
     r.add_argument("scene", nargs="?", default=data.DEFAULT_SCENE, help=SCENE_HELP + f"; default {data.DEFAULT_SCENE}")

@@ -187,7 +187,7 @@ def features(scene, layout) -> list:
     """What a scene uses; everything else is compiled out and not allocated."""
     grid = scene.air.model == "grid"
     if not grid and (scene.air.model == "none" or len(layout.air_pos) == 0):
-        return ["conventional_jitter"]
+        return ["conventional_jitter"] + (["cover"] if scene.cover is not None else [])
     f = ["grid_air", f"advection_{scene.air.advection}"] if grid else ["air"]
     if (scene.air.kinematic_viscosity if grid else scene.air.viscosity) > 0:
         f.append("viscosity")
@@ -209,4 +209,6 @@ def features(scene, layout) -> list:
         f.append("walls")
     if np.any(np.isin(layout.air_kind, (BUILDING, MOVER, WALL))) or (grid and (scene.buildings or scene.movers)):
         f.append("collision")
+    if scene.cover is not None:
+        f.append("cover")
     return f

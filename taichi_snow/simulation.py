@@ -14,6 +14,7 @@ from .air import NEIGHBOURS, Air
 from .lattice import PUBLIC_KIND
 from .runtime import fill
 from .movers import Movers
+from .cover.budget import plan_for as cover_budget
 from .presets import resolve
 from .snow import SORT_EVERY, Snow
 from .step import Step, phases
@@ -91,7 +92,15 @@ class Simulation:
             first_mover = int(np.searchsorted(self.layout.air_kind, lattice.MOVER)) if cfg.has_air else 0
             self.movers = (Movers(scene.movers, self.layout, first_mover, size, cfg.periodic,
                                   self.air.pos, self.air.vel) if cfg.has_movers and cfg.has_air else None)
-            self.snow = Snow(scene, self.layout, self.grid if cfg.grid else self.air, cfg)
+            self.cover = self.erosion = None   # the snow cover (scene section cover:) and its erosion
+            if scene.cover is not None:
+                from .cover.surface import Cover
+                self.cover = Cover(scene, cover_budget(scene), cfg.periodic)
+                if scene.cover.erosion is not None:
+                    from .cover.erosion import Erosion
+                    self.erosion = Erosion(scene, self.cover, self.grid if cfg.grid else self.air, cfg.grid,
+                                           scene.snow.count)
+            self.snow = Snow(scene, self.layout, self.grid if cfg.grid else self.air, cfg, self.cover, self.erosion)
             self.watchdog_every = int(watchdog_every)
             self.watchdog = Watchdog(self) if self.watchdog_every > 0 else None
         self.phases = phases(self)
@@ -224,6 +233,10 @@ class Simulation:
             out.update({"wind.vec": self.wind.vec, "wind.strength": self.wind.strength})
         if self.grid is not None:
             out.update(self.grid.fields())
+        if self.cover is not None:
+            out.update(self.cover.fields())
+        if self.erosion is not None:
+            out.update(self.erosion.fields())
         out.update({"snow.pos": self.snow.pos, "snow.vel": self.snow.vel, "snow.id": self.snow.id,
                     "snow.b": self.snow.b, "snow.alpha_b": self.snow.alpha_b, "snow.respawned": self.snow.respawned})
         return out
@@ -297,6 +310,9 @@ class Simulation:
             out["grid_vel"] = self.grid.cell_velocity()            # cell-centred, (nx, ny, nz, 3)
             out["grid_solid"] = self.grid.solid_mask()             # (nx, ny, nz) bool
             out["grid_size"] = np.asarray(self.scene.domain.size, np.float64)   # the grid spans [0, size]
+        if self.cover is not None:   # (m_x, m_z) columns over the footprint, metres
+            out["cover_depth"], out["ground_depth"] = self.cover.depths()
+            out["cover_base"] = self.cover.base.to_numpy().astype(np.float64)
         return out
 
     def restore(self, snap: dict):
@@ -359,4 +375,34 @@ class Simulation:
                 "divergence_rms": float(div_rms),
                 "pressure_iterations": float(self.grid.iterations_mean()),   # mean per solve
             })
+        if self.cover is not None:
+            out.update(self._cover_stats(snap))
         return out
+
+    def cover_balance(self) -> dict:
+        """The cover's mass balance in quanta (exact integers): `held` on the cover, `carried` by the
+        flakes (and lifted, waiting for one), `delivered` by the snowfall (every flake's first load,
+        and the new load of each flake that settled). held + carried == delivered."""
+        c = self.cover
+        landed = int(self.snow.respawned.to_numpy()[0])
+        carried = self.snow.count * c.quanta if self.erosion is None else self.erosion.carried(self.snow.count)
+        return {"held": c.quanta_held(), "carried": carried, "delivered": (self.snow.count + landed) * c.quanta,
+                "landed": landed}
+
+    def _cover_stats(self, snap) -> dict:
+        """The cover's depths and its mass balance (cover_balance)."""
+        c, top = self.cover, snap["cover_depth"]
+        b = self.cover_balance()
+        held, carried, delivered, landed = b["held"], b["carried"], b["delivered"], b["landed"]
+        lifted, blown = (0, 0) if self.erosion is None else (int(x) for x in self.erosion.counts.to_numpy())
+        return {
+            "cover_mean_depth_m": float(top[c.open].mean()) if c.open.any() else 0.0,
+            "cover_max_depth_m": float(max(top.max(), snap["ground_depth"].max())),
+            "cover_volume_m3": float(held * c.budget.quantum),
+            "cover_mass_kg": float(held * c.budget.quantum * self.scene.cover.density),
+            "cover_mass_error": float((held + carried - delivered) / delivered),
+            "cover_columns": [int(n) for n in c.shape],
+            "snow_deposited": landed,
+            "snow_eroded": lifted,                  # flakes lifted off the cover by the wind
+            "snow_blown": blown,                    # flakes the wind kept from settling, respawned with their snow
+        }

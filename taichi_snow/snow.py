@@ -18,6 +18,8 @@ from . import runtime
 
 from .accumulate import ChunkSums
 from .binning import Grid, wrap
+from .cover.erosion import BLOWN, SETTLE
+from .cover.surface import LOW, TOP
 from .grid.coupling import Coupling
 from .lattice import BUILDING, MOVER, WALL
 from .rng import uniform3
@@ -49,7 +51,7 @@ def drag_coefficient(scene) -> float:
 class Snow:
     force_atomic = False      # tests: run the GPU's atomic reaction sums on the CPU
 
-    def __init__(self, scene, layout, air, cfg):
+    def __init__(self, scene, layout, air, cfg, cover=None, erosion=None):
         periodic = cfg.periodic
         self.count = scene.snow.count
         self.air = air                                  # None for the conventional foil; the GridAir on a grid
@@ -66,6 +68,10 @@ class Snow:
         self.jitter = float(scene.air.jitter)
         self.boxes = [(b.box.min, b.box.max) for b in scene.buildings]
         self.collides = cfg.collides
+        self.cover = cover                              # the snow cover (cover/surface.py), or None
+        self.covers = cover is not None                 # then the cover, not the air, meets the boxes
+        self.erosion = erosion                          # the wind lifting the cover (cover/erosion.py), or None
+        self.erodes = erosion is not None
         self.reacts = cfg.reacts
         self.stable = cfg.stable                        # exact drag and reaction
         self.serial = runtime.serial(self.count, DRAG_NS)
@@ -130,7 +136,10 @@ class Snow:
         acc[3] += w
         if ti.static(self.collides):
             k = self.air.kind[j]
-            if (k == BUILDING or k == MOVER or k == WALL) and r < self.cd:
+            solid = k == MOVER or k == WALL
+            if ti.static(not self.covers):
+                solid = solid or k == BUILDING
+            if solid and r < self.cd:
                 acc[4] = 1.0
         if ti.static(self.sums_reaction):          # (2.13): this pair's pull on air particle j
             if j < self.air.n_free and w > 0.0:
@@ -155,6 +164,8 @@ class Snow:
             self.rate_dt[None] = ti.Vector([self.b[None] * dt, self.alpha_b[None] * self.b[None] * dt])
             if ti.static(self.on_grid):   # k = b sigma is the same for every flake: its exp once
                 self.grid_drag[None] = self.exact_drag(self.b[None] * self.sigma, self.rate_dt[None][0] * self.sigma, dt)
+        if ti.static(self.covers):      # the surfaces the flakes land on this substep
+            self.cover.freeze()
         if ti.static(self.sums_reaction):
             self.sums.run(self.count, self.flake, sub, dt)
         else:
@@ -175,6 +186,11 @@ class Snow:
     @ti.func
     def flake(self, i, sub, dt):
         g = ti.Vector([0.0, -GRAVITY, 0.0])
+        load = 0                                    # the quanta of snow it carries (with a cover)
+        if ti.static(self.erodes):
+            load = self.erosion.take(i)
+        elif ti.static(self.covers):
+            load = self.cover.quanta
         p, u = self.pos[i], self.vel[i]
         acc = ti.Vector([0.0, 0.0, 0.0, 0.0, 0.0])
         sidx, sw = ti.Matrix.zero(ti.i32, 3, 6), ti.Matrix.zero(float, 3, 3)   # the grid's stencil
@@ -204,7 +220,7 @@ class Snow:
             p = p + self.air.dispersal(p, uniform3(self.id[i], sub, 2, self.seed), dt)
         p = p + u * dt
         hit = acc[4] > 0.0
-        if ti.static(len(self.boxes) > 0 and not self.on_grid):
+        if ti.static(len(self.boxes) > 0 and not self.on_grid and not self.covers):
             hit = hit or self.in_building(p)
         for a in ti.static(range(3)):
             if ti.static(self.periodic[a]):
@@ -216,11 +232,33 @@ class Snow:
         if p[1] > self.size[1]:
             p[1] = self.size[1]
             u[1] = ti.min(u[1], 0.0)
-        if ti.static(self.on_grid and self.collides):   # solid cells, grown boxes, mover spheres
+        if ti.static(self.on_grid and self.collides and not self.covers):   # solid cells, grown boxes, movers
             hit = hit or self.air.blocked(p)
+        elif ti.static(self.on_grid and self.covers):    # the cover meets the boxes (below)
+            hit = hit or self.air.mover_hit(p)
         ground = p[1] < 0.0
-        if ground or hit:
-            ti.atomic_add(self.respawned[1 - ti.cast(ground, ti.i32)], 1)
+        blown = False
+        if ti.static(self.covers):      # roofs, box faces and the snow's surface (cover/surface.py)
+            ground = False
+            if not hit:
+                where, c, side = 0, ti.Vector([0, 0]), 0
+                where, c, side, p, u = self.cover.touch(self.pos[i], p, u)
+                hit = side > 0
+                if where != 0:
+                    fate = SETTLE
+                    if ti.static(self.erodes):    # the wind may keep it from settling (cover/erosion.py)
+                        if where == TOP:          # (the sheltered ground under a roof keeps what lands)
+                            fate, p, u = self.erosion.fate(i, self.id[i], sub, c, p, u)
+                    if fate == SETTLE:
+                        self.cover.deposit(p, c, load, where == LOW)
+                        ground = True
+                    blown = fate == BLOWN
+        if ground or hit or blown:
+            if ground or hit:
+                ti.atomic_add(self.respawned[1 - ti.cast(ground, ti.i32)], 1)
+            if ti.static(self.erodes):
+                if ground:                          # a new flake brings new snow; one blown on keeps its own
+                    self.erosion.load[i] = self.cover.quanta
             vy0 = 0.0                               # a new flake starts at its still-air fall speed
             if self.b[None] > 0:
                 vy0 = -GRAVITY / (self.b[None] * self.sigma)
@@ -263,7 +301,10 @@ class Snow:
         """Counting-sort the flakes by cell (stable, so deterministic)."""
         if self.sorts:
             self.grid.build()
-            for f, tmp in ((self.pos, self.tmp_vec), (self.vel, self.tmp_vec), (self.id, self.tmp_id)):
+            pairs = [(self.pos, self.tmp_vec), (self.vel, self.tmp_vec), (self.id, self.tmp_id)]
+            if self.erodes:
+                pairs += [(self.erosion.load, self.tmp_id), (self.erosion.pending, self.tmp_id)]
+            for f, tmp in pairs:
                 self.grid.reorder(f, tmp)
 
     def order(self):

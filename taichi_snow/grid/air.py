@@ -136,6 +136,12 @@ class GridAir:
                 if p[a] < lo[a] - self.cd or p[a] > hi[a] + self.cd:
                     inside = False
             hit = hit or inside
+        return hit or self.mover_hit(p)
+
+    @ti.func
+    def mover_hit(self, p):
+        """Whether a flake at p is within a mover's radius plus the collision distance of its centre."""
+        hit = False
         for m in ti.static(range(self.n_movers)):
             hit = hit or self.min_image(p - self.centre[m]).norm_sqr() < ti.static(self.mover_reach[m] ** 2)
         return hit

@@ -190,6 +190,22 @@ class WatchdogCfg(_Cfg):
     max_speed: float | None = D("watchdog.max_speed")   # None: the Simulation derives a bound
 
 
+@dataclass(eq=False)
+class ErosionCfg(_Cfg):
+    threshold: float = D("erosion.threshold")
+    rate: float = D("erosion.rate")
+
+
+@dataclass(eq=False)
+class CoverCfg(_Cfg):
+    cell: float = D("cover.cell")
+    rate: float = D("cover.rate")
+    accelerate: float = D("cover.accelerate")
+    density: float = D("cover.density")
+    repose: float = D("cover.repose")
+    erosion: ErosionCfg | None = None      # None: no erosion
+
+
 def default_camera(domain: DomainCfg) -> CameraCfg:
     """A view from the +x/+z side that frames the whole domain."""
     return CameraCfg(*validate.default_camera(domain.size))
@@ -210,6 +226,7 @@ class Scene(_Cfg):
     camera: CameraCfg | None = None
     quality: str | None = D("quality")     # a preset (presets.py) applied when a Simulation is built
     watchdog: WatchdogCfg = field(default_factory=WatchdogCfg)
+    cover: CoverCfg | None = None          # the snow cover (cover/); None: off, nothing of it built
     source: str = field(default="<dict>", compare=False)   # where it was read from; not part of the scene
 
     def __post_init__(self):
@@ -264,7 +281,10 @@ class Scene(_Cfg):
                    wind=[wind(w) for w in v["wind"]], buildings=[BuildingCfg(box(b["box"])) for b in v["buildings"]],
                    movers=[MoverCfg(**m) for m in v["movers"]],
                    camera=None if v["camera"] is None else CameraCfg(**v["camera"]),
-                   quality=v["quality"], watchdog=WatchdogCfg(**v["watchdog"]), source=source)
+                   quality=v["quality"], watchdog=WatchdogCfg(**v["watchdog"]),
+                   cover=None if v["cover"] is None else CoverCfg(**dict(
+                       v["cover"], erosion=None if v["cover"]["erosion"] is None else ErosionCfg(**v["cover"]["erosion"]))),
+                   source=source)
 
     def to_dict(self) -> dict:
         """A plain mapping (lists, numbers, strings, bools) that ``from_dict`` accepts and that

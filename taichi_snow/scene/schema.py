@@ -66,9 +66,10 @@ SECTIONS = {
             "respawn places, `air.model: none` jitter), so a scene replays the same way, bit for bit, on any "
             "number of threads.", ge=0),
         Key("quality", "choice", None, "A measured preset applied when the simulation is built: `fast` = the "
-            "`paper` step at the scene's spacing; `balanced` = the `stable` integrator; `accurate` = `stable` "
-            "with a 2 m air spacing over (as nearly as whole cells allow) the same domain. See the README's "
-            "\"Presets\" for what each costs. The CLI's `--quality` overrides it.", options=QUALITIES),
+            "`paper` step on the particle air at the scene's spacing; `balanced` = the grid air on 4 m cells "
+            "with MacCormack advection (`stable` snow); `accurate` = the same on 2 m cells. See the README's "
+            "\"Presets\" for what each costs and how close each comes to the fluid. The CLI's `--quality` "
+            "overrides it.", options=QUALITIES),
     ),
     "time": (
         Key("dt", "number", 1 / 24, "Time advanced per frame.", unit="s", gt=0, shown="`1/24` (0.041667)"),
@@ -201,6 +202,36 @@ SECTIONS = {
             shown="`size * [0.5, 0.375, 0.5]`"),
         Key("fov", "number", 45.0, "Vertical field of view.", unit="degrees", gt=0, lt=180),
     ),
+    "cover": (
+        Key("cell", "number", 1.0, "The cover's height map: columns of this size over the domain's x-z "
+            "footprint (`m_a = max(1, round(size_a / cell))` along x and z, so the columns tile it exactly).",
+            unit="m", gt=0),
+        Key("rate", "number", 2.0, "Snowfall: the depth that open flat ground gains in calm air, in steady "
+            "state, whatever `snow.count` is (each flake carries the share that makes it so; see \"How "
+            "snow lands\"). 1-3 cm/h is moderate snowfall.", unit="cm per hour of snowfall", gt=0),
+        Key("accelerate", "number", 60.0, "One simulated second counts as this many seconds of snowfall "
+            "(the default fits an hour of snowfall into a minute of simulation). The air and the flakes "
+            "move in real time; only the snow they leave is scaled.", gt=0),
+        Key("density", "number", 100.0, "Density of the settled snow (fresh snow: 50-150): the cover's mass "
+            "in the stats (`cover_mass_kg`) is its volume times this.", unit="kg/m^3",
+            ge=20, le=917),
+        Key("repose", "number", 40.0, "Angle of repose: where the snow's surface is steeper than this (or "
+            "its face at a roof's edge is), snow slides downhill, conserving mass, until it is not. "
+            "`90` switches sliding off.", unit="degrees", gt=0, le=90),
+        Key("erosion", "erosion", None, "The wind lifts the cover where it blows faster than `threshold` "
+            "near the surface, and the lifted snow travels on flakes and lands again downwind (see \"Erosion "
+            "and drift\"). Absent: no erosion (nothing of it is built), and every flake that lands stays.",
+            shown="none"),
+    ),
+    "erosion": (
+        Key("threshold", "number", 5.0, "The near-surface wind speed above which the cover is lifted, and "
+            "below which landing flakes settle only in part (`1 - (U / threshold)^2` of them). 5 m/s at "
+            "the sampling height is a friction velocity of about 0.2 m/s, the middle of the 0.15-0.25 m/s "
+            "that snowdrift models use for fresh snow.", unit="m/s", gt=0),
+        Key("rate", "number", 7e-4, "The erosion coefficient A of the Tominaga-type flux "
+            "`A * rho_air * (u*^2 - u*t^2)` (kg/m^2/s), with the friction velocities `u*` from the "
+            "near-surface wind by the log law over snow (roughness 0.1 mm). `0` lifts nothing.", ge=0),
+    ),
     "watchdog": (
         Key("max_speed", "number", None, "Any air or snow particle faster than this counts as diverged "
             "(`simulate` exits 3). Left out, the simulation derives a bound from the scene's winds, movers and "
@@ -220,7 +251,7 @@ SECTIONS = {
     ),
 }
 LISTS = ("wind", "buildings", "movers")   # sections that are lists of mappings
-TOP_SECTIONS = ("time", "domain", "air", "snow", "wind", "buildings", "movers", "camera", "watchdog")
+TOP_SECTIONS = ("time", "domain", "air", "snow", "wind", "buildings", "movers", "camera", "watchdog", "cover")
 
 
 def keys(section: str) -> dict:

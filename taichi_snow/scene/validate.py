@@ -15,6 +15,7 @@ import re
 import numpy as np
 
 from .. import limits
+from ..cover import budget
 from . import schema
 from .errors import SceneError
 
@@ -153,9 +154,13 @@ def _gust(ctx, key, v):
     return section(ctx, key, v, "gust")
 
 
+def _erosion(ctx, key, v):
+    return section(ctx, key, v, "erosion")
+
+
 _CONVERT = {"number": _number, "integer": _integer, "string": _string, "bool": _boolean, "choice": _choice,
             "vec3": _vec3, "cells": _cells, "layers": _layers, "path": _path, "box": _box, "sphere": _sphere,
-            "gust": _gust}
+            "gust": _gust, "erosion": _erosion}
 
 
 def convert(ctx, key, spec: schema.Key, v):
@@ -252,8 +257,11 @@ def check(data, ctx: Ctx) -> dict:
     out["buildings"] = _items(ctx, data, "buildings", lambda c, k, v: section(c, k, v, "buildings"))
     out["movers"] = _items(ctx, data, "movers", lambda c, k, v: section(c, k, v, "movers"))
     out["camera"] = None if data.get("camera") is None else section(ctx, "camera", data["camera"], "camera")
+    out["cover"] = None if data.get("cover") is None else section(ctx, "cover", data["cover"], "cover")
     against_domain(out, ctx)
     sizes(out, ctx)
+    if out["cover"] is not None:
+        _cover(out, ctx)
     return out
 
 
@@ -335,6 +343,15 @@ def against_domain(s, ctx):
         if off_axis < CAMERA_MIN_ANGLE_DEG:
             ctx.fail("camera.lookat", f"the view runs along the up (y) axis ({off_axis:.2g} degrees off it; at "
                      f"least {CAMERA_MIN_ANGLE_DEG:g} needed): move position or lookat sideways")
+
+
+def _cover(s, ctx):
+    """The cover's budget must exist: a flake's share of snow splits into enough quanta (cover/budget.py)."""
+    spawn = s["snow"]["spawn"] if s["snow"]["spawn"] is not None else default_spawn(s["domain"])
+    plan = budget.plan(s["cover"], s["snow"], domain_size(s["domain"]), s["domain"]["spacing"],
+                       spawn["min"], spawn["max"], [(b["box"]["min"], b["box"]["max"]) for b in s["buildings"]])
+    if not isinstance(plan, budget.Budget):
+        ctx.fail(*plan)
 
 
 def _v(p) -> str:

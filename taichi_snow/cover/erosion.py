@@ -1,0 +1,161 @@
+"""Erosion and drift (scene key cover.erosion): the wind lifts the cover, flakes carry it downwind.
+
+The near-surface wind U of each column is read every substep `height` above its snow surface: on
+the grid air, interpolated from the faces, `height` half a cell (the lowest fluid cells' centres
+over flat ground); on the particle air, the w2-weighted mean of the free air particles within the
+snow's reach, `height` one lattice spacing (the first free layer over the ground). The friction
+velocity is taken from it by the log law over snow, u* = kappa U / ln(height / Z0), and so is the
+threshold's, from `threshold`.
+
+  - Erosion: a column whose U passes `threshold` loses snow at the Tominaga-type flux
+    A rho_air (u*^2 - u*t^2) (kg/m^2/s, scaled by `accelerate` like the snowfall), into its
+    `lifted` store (at most LIFT_STORE flake loads wait there).
+  - Deposition: a flake that lands settles with the probability 1 - (U / threshold)^2 (Tominaga's
+    deposition factor; all of them in calm air, none above the threshold). One flake in CARRIERS
+    (by its id) that does not settle is lifted again: it leaves the surface upward at its fall
+    speed or up to twice it and goes on in the wind (saltation), and in the next substep it takes
+    its share of its column's lifted snow. The other flakes that do not settle are blown on: they
+    respawn in the spawn box with their snow, which lands elsewhere later.
+  - Every move is whole quanta: cover + lifted + what the flakes carry = snowfall delivered, exactly.
+    The order of the flakes does not matter: a column's lifted snow is split evenly among the flakes
+    lifted from it in a substep (the rest waits), counted with integer atomics.
+"""
+import math
+
+import numpy as np
+import taichi as ti
+
+from .. import runtime
+from ..lattice import FREE
+from ..rng import uniform
+from ..runtime import fill
+from ..weights import w2
+from .surface import COLUMN_NS
+
+KAPPA = 0.41        # von Karman
+Z0 = 1e-4           # m: the aerodynamic roughness of a snow surface
+RHO_AIR = 1.25      # kg/m^3
+CARRIERS = 4        # one flake in CARRIERS may be lifted back into the air from the cover
+LIFT_STORE = 4      # flake loads that a column's lifted snow may hold, waiting for carriers
+LIFT_GAP = 1e-3     # m: a lifted flake starts this far above the snow
+SETTLE, LIFT, BLOWN = 0, 1, 2
+
+
+@ti.data_oriented
+class Erosion:
+    def __init__(self, scene, cover, air, on_grid, count):
+        e, c = scene.cover.erosion, scene.cover
+        self.cover, self.air, self.on_grid = cover, air, on_grid
+        self.seed = int(scene.seed)
+        self.has_air = air is not None
+        self.height = 0.5 * air.h[1] if on_grid else float(scene.domain.spacing)
+        self.reach = float(scene.snow.reach * scene.domain.spacing)
+        self.threshold = float(e.threshold)
+        law = (KAPPA / math.log(self.height / Z0)) ** 2            # u*^2 / U^2
+        # quanta of depth lifted per simulated second per (U^2 - U_t^2)
+        self.coef = float(e.rate) * RHO_AIR * law / float(c.density) * float(c.accelerate) / cover.dq
+        self.kick = float(cover.budget.fall_speed)     # a lifted flake leaves at 1-2x its fall speed
+        self.store = LIFT_STORE * cover.quanta
+        shape = cover.shape
+        self.serial = cover.serial
+        self.wind = runtime.field(float, shape)          # U of each column, for the next landings
+        self.lifted = runtime.field(ti.i32, shape)       # quanta lifted, waiting for carriers
+        self.share = runtime.field(ti.i32, shape)        # each carrier's share, from the last substep
+        self.carriers = runtime.field(ti.i32, shape)     # flakes lifted from the column this substep
+        n = max(1, count)
+        self.load = runtime.field(ti.i32, n)              # quanta each flake carries
+        self.pending = runtime.field(ti.i32, n)           # the column a flake was lifted from, or -1
+        self.counts = runtime.field(ti.i32, 2)            # [flakes lifted from the cover, flakes blown on]
+        fill(self.load, np.full(n, cover.quanta, np.int32))
+        fill(self.pending, np.full(n, -1, np.int32))
+
+    # -- the flake's side (Snow.flake) --------------------------------------------------------------
+    @ti.func
+    def take(self, i):
+        """The flake's load, with its share of the snow lifted where it left the cover."""
+        k = self.pending[i]
+        if k >= 0:
+            c = ti.Vector([k // self.cover.shape[1], k % self.cover.shape[1]])
+            self.load[i] += self.share[c]
+            self.pending[i] = -1
+        return self.load[i]
+
+    @ti.func
+    def fate(self, i, fid, sub, c, p, u):
+        """A flake that touched the top surface of column c: SETTLE, LIFT (p, u moved off the surface,
+        its share due next substep) or BLOWN."""
+        U = self.wind[c]
+        settle = 1.0 - (U / self.threshold) ** 2
+        out = SETTLE
+        if uniform(fid, sub, 6, self.seed) >= settle:
+            out = BLOWN
+            if fid % CARRIERS == 0:
+                out = LIFT
+                p[1] = self.cover.level[c][0] + LIFT_GAP
+                u[1] = self.kick * (1.0 + uniform(fid, sub, 7, self.seed))
+                self.pending[i] = c[0] * self.cover.shape[1] + c[1]
+                ti.atomic_add(self.carriers[c], 1)
+            ti.atomic_add(self.counts[out - 1], 1)
+        return out, p, u
+
+    # -- the wind over the cover, the lift and the hand-over: a phase of (t, dt, sub, step) ---------
+    @ti.func
+    def gather(self, i, j, d, r, acc: ti.template()):
+        if self.air.kind[j] == FREE:
+            w = w2(r, self.reach)
+            v = self.air.vel[j]
+            acc[0] += w * v[0]
+            acc[1] += w * v[2]
+            acc[2] += w
+
+    @ti.func
+    def near_wind(self, c):
+        p = ti.Vector([(ti.cast(c[0], float) + 0.5) * self.cover.cell[0], self.cover.surface(c) + self.height,
+                       (ti.cast(c[1], float) + 0.5) * self.cover.cell[1]])
+        U = 0.0
+        if ti.static(self.on_grid):
+            v = self.air.sample(p)
+            U = ti.sqrt(v[0] * v[0] + v[2] * v[2])
+        elif ti.static(self.has_air):
+            acc = ti.Vector([0.0, 0.0, 0.0])
+            self.air.fine.for_each_neighbor(-1, p, self.reach, self.gather, acc)
+            if acc[2] > 0.0:
+                U = ti.sqrt(acc[0] * acc[0] + acc[1] * acc[1]) / acc[2]
+        return U
+
+    @ti.func
+    def erode(self, t, dt, sub, step):
+        ti.loop_config(serialize=self.serial)
+        for i, k in ti.ndrange(*self.cover.shape):
+            c = ti.Vector([i, k])
+            U = self.near_wind(c)
+            self.wind[c] = U
+            have = self.cover.top[c]
+            if U > self.threshold and have > 0:
+                x = self.coef * (U * U - self.threshold * self.threshold) * dt
+                n = ti.cast(ti.floor(x + uniform(i * self.cover.shape[1] + k, sub, 8, self.seed)), ti.i32)
+                n = ti.min(ti.min(n, have), self.store - self.lifted[c])
+                if n > 0:
+                    self.cover.top[c] = have - n
+                    self.lifted[c] += n
+            m = self.carriers[c]          # the flakes lifted from c this substep share its lifted snow
+            s = 0
+            if m > 0:
+                s = self.lifted[c] // m
+                self.lifted[c] -= s * m
+                self.carriers[c] = 0
+            self.share[c] = s
+
+    # -- readouts --------------------------------------------------------------------------------
+    def carried(self, count) -> int:
+        """Quanta the flakes carry, their shares due included, and the quanta waiting to be carried."""
+        load = self.load.to_numpy()[:count].astype(np.int64)
+        pend = self.pending.to_numpy()[:count]
+        share = self.share.to_numpy().astype(np.int64).ravel()
+        due = int(share[pend[pend >= 0]].sum())
+        return int(load.sum()) + due + int(self.lifted.to_numpy().astype(np.int64).sum())
+
+    def fields(self):
+        return {"erosion.wind": self.wind, "erosion.lifted": self.lifted, "erosion.share": self.share,
+                "erosion.carriers": self.carriers, "erosion.load": self.load, "erosion.pending": self.pending,
+                "erosion.counts": self.counts}

@@ -1,0 +1,241 @@
+"""The snow cover: a height map of whole quanta (budget.py) over the x-z footprint, in kernels.
+
+Each column holds snow on its topmost upward surface (`top`: the ground, or the top of the
+highest box whose footprint holds the column's centre) and, where that surface is a roof, on the
+ground under it (`low`: the ground under a canopy or a bridge, and the strip of ground between a
+box's face and its columns' centres). `base` is the height of the top surface.
+
+A flake (Snow.flake) calls `touch` after its move:
+  - inside a box, having come from above its top: it lands on the roof;
+  - inside a box from the side (or from below, a canopy's underside): it does not stick; it is
+    put back on the face it crossed and loses its velocity into the box, and goes on in the air;
+  - a flake that is inside a box without having crossed a face (it cannot, but a live change
+    could put it there) respawns as a collision;
+  - under its column's top surface, it lands there: on `low` under a roof, else on `top`;
+A landed flake's load is spread over the four nearest columns on the same surface with the
+bilinear weights (whole quanta; the rounding stays in the column it landed in), and it respawns.
+
+`settle`, a phase after the snow's, lets snow slide: where a column's surface stands above a
+neighbour's by more than tan(repose) x the distance between them, an eighth of the excess moves
+to it each substep (the drop counted at most as deep as the column's snow, so a roof's edge sheds
+only what piles steeper than repose over it). Moves are whole quanta, gathered, so mass stays exact.
+"""
+import math
+
+import numpy as np
+import taichi as ti
+
+from .. import runtime
+from ..binning import min_image, wrap
+from ..runtime import fill
+from .budget import roofs
+
+NONE, TOP, LOW = 0, 1, 2   # where a flake touched down: nowhere, a column's top surface, the ground under a roof
+SETTLE_SHARE = 0.125   # of the excess over the angle of repose moved per substep and neighbour
+FACE_GAP = 1e-4        # m: a flake put back on a box's face stands this far outside it
+SAME_SURFACE = 1.0     # a neighbour whose base differs by more than this many cells is another surface
+COLUMN_NS = 20         # per column and pass, for choosing serial loops
+NEIGHBOURS = ((1, 0), (-1, 0), (0, 1), (0, -1))
+
+
+@ti.data_oriented
+class Cover:
+    def __init__(self, scene, budget, periodic):
+        self.budget = budget
+        self.shape = tuple(budget.shape)
+        self.cell = tuple(budget.cell)
+        self.size = tuple(float(s) for s in scene.domain.size)
+        self.periodic = tuple(bool(p) for p in periodic)
+        self.boxes = [(tuple(map(float, b.box.min)), tuple(map(float, b.box.max))) for b in scene.buildings]
+        base, self.ranges = roofs(self.boxes, self.shape, self.cell)
+        self.roofed = bool(np.any(base > 0.0))      # any roof: the ground under roofs has its own layer
+        self.open = base <= 0.0                     # columns with nothing built above (NumPy, for stats)
+        self.quanta = int(budget.quanta)
+        self.dq = float(budget.depth_per_quantum)   # m of depth per quantum in a column
+        self.slope = math.tan(math.radians(float(scene.cover.repose)))
+        self.slides = float(scene.cover.repose) < 90.0
+        self.same = SAME_SURFACE * min(self.cell)   # m: bases closer than this are one surface
+        self.serial = runtime.serial(self.shape[0] * self.shape[1], COLUMN_NS)
+        self.base = runtime.field(float, self.shape)
+        self.top = runtime.field(ti.i32, self.shape)
+        self.low = runtime.field(ti.i32, self.shape) if self.roofed else None
+        self.flow = runtime.field(ti.i32, self.shape + (4,)) if self.slides else None
+        # the surfaces the flakes land on in a substep, as they stood at its start: the deposits of
+        # the substep go to `top` and `low` meanwhile, so no flake's landing depends on another's
+        # (that would depend on the order the threads run them in)
+        self.level = runtime.vector(2, float, self.shape)
+        fill(self.base, base)
+
+    # -- the columns -------------------------------------------------------------------------
+    @ti.func
+    def column(self, p):
+        c = ti.Vector([0, 0])
+        for k, a in ti.static(enumerate((0, 2))):
+            c[k] = ti.min(ti.max(ti.cast(ti.floor(p[a] / self.cell[k]), ti.i32), 0), self.shape[k] - 1)
+        return c
+
+    @ti.func
+    def neighbour(self, c, di: ti.template(), dk: ti.template()):
+        """Column c moved by (di, dk) along x and z, wrapped on periodic sides; ok False off a wall."""
+        n = ti.Vector([c[0] + di, c[1] + dk])
+        ok = True
+        for k, a in ti.static(enumerate((0, 2))):
+            if ti.static(self.periodic[a]):
+                n[k] = (n[k] + self.shape[k]) % self.shape[k]
+            elif n[k] < 0 or n[k] >= self.shape[k]:
+                ok = False
+                n[k] = c[k]
+        return n, ok
+
+    @ti.func
+    def surface(self, c):
+        return self.base[c] + ti.cast(self.top[c], float) * self.dq
+
+    @ti.func
+    def freeze(self):
+        """level = the top surface's height and the depth under the roof, before the flakes move."""
+        ti.loop_config(serialize=self.serial)
+        for i, k in ti.ndrange(*self.shape):
+            c = ti.Vector([i, k])
+            low = 0.0
+            if ti.static(self.roofed):
+                low = ti.cast(self.low[c], float) * self.dq
+            self.level[c] = ti.Vector([self.surface(c), low])
+
+    # -- a flake's touch ---------------------------------------------------------------------
+    @ti.func
+    def touch(self, q, p, u):
+        """A flake that moved from q to p with velocity u: (where, c, collided, p, u) after its
+        contact with the roofs, the faces of the boxes and the cover (see the module's text):
+        where it touched down (NONE, TOP or LOW) and in which column c."""
+        where, collided, done = NONE, 0, False
+        c = ti.Vector([0, 0])
+        q = p + min_image(q - p, self.size, self.periodic)     # q in p's periodic image
+        for b in ti.static(range(len(self.boxes))):
+            lo, hi = ti.static(self.boxes[b])
+            r = ti.static(self.ranges[b])
+            if not done and lo[0] <= p[0] <= hi[0] and lo[1] <= p[1] <= hi[1] and lo[2] <= p[2] <= hi[2]:
+                done = True
+                if q[1] >= hi[1]:                 # onto the roof, in the roof's nearest column
+                    k = self.column(p)
+                    c = ti.Vector([ti.min(ti.max(k[0], r[0]), r[1]), ti.min(ti.max(k[1], r[2]), r[3])])
+                    where = TOP
+                else:                             # a face: put back on it, moving no further in
+                    crossed = False
+                    for a in ti.static((0, 2, 1)):
+                        if not crossed and q[a] < lo[a]:
+                            p[a] = lo[a] - FACE_GAP
+                            u[a] = ti.min(u[a], 0.0)
+                            crossed = True
+                        elif not crossed and q[a] > hi[a]:
+                            p[a] = hi[a] + FACE_GAP
+                            u[a] = ti.max(u[a], 0.0)
+                            crossed = True
+                    if not crossed:
+                        collided = 1
+                    for a in ti.static(range(3)):
+                        if ti.static(self.periodic[a]):
+                            p[a] = wrap(p[a], self.size[a])
+        if not done:
+            c = self.column(p)
+            if ti.static(self.roofed) and self.base[c] > 0.0 and p[1] < self.base[c]:   # under a roof
+                if p[1] <= self.level[c][1]:
+                    where = LOW
+            elif p[1] <= self.level[c][0]:
+                where = TOP
+        return where, c, collided, p, u
+
+    @ti.func
+    def deposit(self, p, c, load, under):
+        """`load` quanta landed at p in column c: on c's top surface (under False) or on the ground
+        under its roof. The bilinear shares of the four nearest columns on the same surface, whole
+        quanta; the rest (the rounding, and the shares of columns on another surface) stays in c."""
+        f = ti.Vector([p[0] / self.cell[0] - 0.5, p[2] / self.cell[1] - 0.5])
+        corner = ti.Vector([ti.cast(ti.floor(f[0]), ti.i32), ti.cast(ti.floor(f[1]), ti.i32)])
+        t = f - ti.cast(corner, float)
+        given = 0
+        for di, dk in ti.static(((0, 0), (1, 0), (0, 1), (1, 1))):
+            n, ok = self.neighbour(corner, di, dk)
+            w = (t[0] if di else 1.0 - t[0]) * (t[1] if dk else 1.0 - t[1])
+            if ok and (n[0] != c[0] or n[1] != c[1]):
+                share = ti.cast(ti.floor(ti.cast(load, float) * w), ti.i32)
+                if share > 0:
+                    if under or ti.static(not self.roofed):
+                        if ti.static(self.roofed):      # the ground under n's roof, or n's open ground
+                            if self.base[n] > 0.0:
+                                ti.atomic_add(self.low[n], share)
+                            else:
+                                ti.atomic_add(self.top[n], share)
+                        else:
+                            ti.atomic_add(self.top[n], share)
+                        given += share
+                    elif ti.abs(self.base[n] - self.base[c]) <= self.same:
+                        ti.atomic_add(self.top[n], share)
+                        given += share
+        if ti.static(self.roofed):
+            if under:
+                ti.atomic_add(self.low[c], load - given)
+            else:
+                ti.atomic_add(self.top[c], load - given)
+        else:
+            ti.atomic_add(self.top[c], load - given)
+
+    # -- sliding: a phase of (t, dt, sub, step) ------------------------------------------------
+    @ti.func
+    def settle(self, t, dt, sub, step):
+        """Snow above the angle of repose moves downhill: the flows out of every column first, then
+        each column gathers what its neighbours send it (no atomics; whole quanta)."""
+        if ti.static(self.slides):
+            ti.loop_config(serialize=self.serial)
+            for i, k in ti.ndrange(*self.shape):
+                c = ti.Vector([i, k])
+                h, have = self.surface(c), self.top[c]
+                depth = ti.cast(have, float) * self.dq
+                want = ti.Vector([0, 0, 0, 0])
+                for d in ti.static(range(4)):
+                    di, dk = ti.static(NEIGHBOURS[d])
+                    n, ok = self.neighbour(c, di, dk)
+                    reach = ti.static(self.slope * (self.cell[0] if di else self.cell[1]))
+                    excess = ti.min(h - self.surface(n), depth) - reach
+                    if ok and excess > 0.0:
+                        want[d] = ti.cast(ti.floor(SETTLE_SHARE * excess / self.dq), ti.i32)
+                total = want.sum()
+                if total > have:         # never more than the column holds
+                    for d in ti.static(range(4)):
+                        want[d] = ti.cast(ti.cast(want[d], ti.i64) * have // total, ti.i32)
+                for d in ti.static(range(4)):
+                    self.flow[c, d] = want[d]
+            ti.loop_config(serialize=self.serial)
+            for i, k in ti.ndrange(*self.shape):
+                c = ti.Vector([i, k])
+                net = 0
+                for d in ti.static(range(4)):
+                    di, dk = ti.static(NEIGHBOURS[d])
+                    n, ok = self.neighbour(c, di, dk)
+                    net -= self.flow[c, d]
+                    if ok:
+                        net += self.flow[n, d ^ 1]      # the neighbour's flow toward c
+                self.top[c] += net
+
+    # -- readouts (NumPy) ----------------------------------------------------------------------
+    def depths(self):
+        """(top, ground): metres of snow on each column's top surface, and on the ground (the top
+        surface where it is the ground, else the layer under the roof)."""
+        top = self.top.to_numpy().astype(np.float64) * self.dq
+        if not self.roofed:
+            return top, top.copy()
+        low = self.low.to_numpy().astype(np.float64) * self.dq
+        return top, np.where(self.open, top, low)
+
+    def quanta_held(self) -> int:
+        """Every quantum on the cover (int64 sums: exact)."""
+        n = int(self.top.to_numpy().astype(np.int64).sum())
+        if self.roofed:
+            n += int(self.low.to_numpy().astype(np.int64).sum())
+        return n
+
+    def fields(self):
+        out = {"cover.top": self.top}
+        if self.roofed:
+            out["cover.low"] = self.low
+        return out

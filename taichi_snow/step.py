@@ -6,7 +6,7 @@ it belongs to (the watchdog's record). The same table drives
 
   - the fused kernel, which runs every phase of a substep in one launch (the default), and
   - the profiled path, which launches each phase alone and charges its time to the phase's
-    `cost` (air, binning, snow, reaction, watchdog), for bench speed.
+    `cost` (air, binning, snow, reaction, cover, watchdog), for bench speed.
 
 Both run the same ti.funcs in the same order, so they give the same bytes (tests/test_step.py).
 
@@ -43,10 +43,10 @@ def phases(sim) -> list:
         out.append(Phase("snow", "snow", snow.advance,
                          "(2.11) u += dt (sum_j -b (u - u_j) w2 + g), (2.12) r += u dt; the sums of (2.13)"))
         if sim.cover is not None and sim.cover.slides:
-            out.append(Phase("settle", "snow", sim.cover.settle,
+            out.append(Phase("settle", "cover", sim.cover.settle,
                              "the cover: snow steeper than its angle of repose slides downhill (cover/surface.py)"))
         if sim.erosion is not None:
-            out.append(Phase("erode", "snow", sim.erosion.erode,
+            out.append(Phase("erode", "cover", sim.erosion.erode,
                              "the cover: the near-surface wind lifts it above the threshold (cover/erosion.py)"))
         if snow.sums_reaction:
             out.append(Phase("reaction", "reaction", snow.reaction,

@@ -16,7 +16,7 @@ from taichi_snow.scene import AIR_MODELS, Scene
 
 from conftest import ROOT
 from test_cli import cli as run_cli, errors
-from test_cli_commands import SHIPPED
+from test_cli_commands import SEED_SCENES
 
 
 def _grid_air_imports():
@@ -37,7 +37,7 @@ def one_line(capsys):
     return err
 
 
-@pytest.mark.parametrize("name", SHIPPED)
+@pytest.mark.parametrize("name", SEED_SCENES)
 def test_every_shipped_scene_passes_check_on_the_grid(capsys, name):
     assert cli.main(["check", name, "--air", "grid"]) == 0
     out = capsys.readouterr().out

@@ -11,7 +11,8 @@ from taichi_snow import cli, data
 from conftest import ROOT
 from test_cli import cli as run_cli
 
-SHIPPED = ["building", "calm", "global_wind", "local_wind", "mover", "sealed"]
+SEED_SCENES = ["building", "calm", "global_wind", "local_wind", "mover", "sealed"]   # the thesis's six
+SHIPPED = sorted(SEED_SCENES + ["drift", "roof_step"])                                # and the cover's two
 
 
 def test_scenes_lists_every_shipped_scene_with_its_description(tmp_path):

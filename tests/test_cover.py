@@ -82,6 +82,9 @@ def test_calm_rate_on_open_ground(calm):
     gain = (after["cover_depth"] - before["cover_depth"])[c.open].mean()          # m in 20 s
     cm_per_hour = gain * 100 / (20.0 * 600.0 / 3600.0)
     assert cm_per_hour == pytest.approx(3.0, rel=0.04)
+    # the depth's coefficient of variation over open ground shrinks as flakes land (~1/sqrt(landings))
+    cv = [d[c.open].std() / d[c.open].mean() for d in (before["cover_depth"], after["cover_depth"])]
+    assert cv[1] < 0.5 * cv[0]
 
 
 def test_roof_whitens_and_the_canopy_shelters(calm):

@@ -128,3 +128,31 @@ def test_mass_is_conserved_exactly_while_the_wind_moves_the_snow(model):
     assert int(sim.erosion.lifted.to_numpy().sum()) > 0 or b["held"] < laid.sum()   # snow left the cover
     assert st["finite"]
     sim.close()
+
+
+def test_wind_above_the_threshold_lowers_the_cover_upwind_and_carries_it_downwind(scene_path):
+    """The drift scene in an 8 m/s wind over a laid cover of 5 cm: the open ground upwind of the cube
+    loses snow (the snowfall cannot settle there), and the saltating flakes carry it downwind until
+    the wind drops against the cube's windward face, where it piles deeper than the laid cover and
+    20 minutes of snowfall (1 cm) together. Measured: 1.9 cm upwind, 18-54 cm at the face."""
+    scene = Scene.load(scene_path("drift")).replace(**{
+        "wind[0].velocity": [8.0, 0.0, 0.0], "wind[0].relax": 1.0, "cover.erosion.rate": 5e-2, "snow.count": 20000})
+    sim = Simulation(scene)
+    c = sim.cover
+    d0 = 0.05
+    laid = np.where(c.open, int(d0 / c.dq), 0).astype(np.int32)
+    c.top.from_numpy(laid)
+    sim.step(480)                                       # 20 s: 20 minutes of snowfall
+    top = sim.snapshot()["cover_depth"]
+    x = (np.arange(c.shape[0]) + 0.5) * c.cell[0]
+    z = (np.arange(c.shape[1]) + 0.5) * c.cell[1]
+    band = (z > 22) & (z < 30)                          # the cube's width, across the wind
+    upwind = top[np.ix_((x > 2) & (x < 12), band)].mean()
+    face = top[np.ix_((x > 14) & (x < 18), band)].mean()
+    assert upwind < 0.6 * d0
+    assert face > 2 * (d0 + 0.01)
+    st = sim.stats()
+    assert st["snow_eroded"] > 0 and st["finite"]
+    b = sim.cover_balance()
+    assert b["held"] + b["carried"] - b["delivered"] == int(laid.astype(np.int64).sum())
+    sim.close()

@@ -34,6 +34,18 @@ VARIANTS = [
 # The same base and everything on the grid air (air.model: grid, one cell per lattice cell)
 VARIANTS += [("grid air (base on a grid)", {"air": {"model": "grid"}}),
              ("everything on a grid", {**VARIANTS[-1][1], "air": {"model": "grid", "kinematic_viscosity": 0.01}})]
+# The snow cover (cover/): its share of the step, with and without erosion, at the seed's size and at 1M
+# flakes on the grid air (issue 11's target: at most 10 % of the step)
+COVER = {"cell": 1.0, "accelerate": 60.0}
+EROSION = {**COVER, "erosion": {"threshold": 5.0}}
+WINDY = [{"type": "global", "velocity": [-4, 0, 0], "relax": 1.0, "fraction": 0.2}]
+VARIANTS += [("+ cover", {"cover": COVER}),
+             ("+ global wind, cover with erosion", {"wind": WINDY, "cover": EROSION}),
+             ("1M flakes on a grid, global wind", {"air": {"model": "grid"}, "snow": {"count": 1_000_000},
+                                                   "wind": WINDY}),
+             ("1M flakes on a grid, global wind, cover with erosion", {"air": {"model": "grid"},
+                                                                      "snow": {"count": 1_000_000},
+                                                                      "wind": WINDY, "cover": EROSION})]
 
 
 def run(json_path=None, md_path=None, say=print, repeats=9, steps=40):

@@ -33,8 +33,8 @@ def open_mean(snap, open_columns) -> float:
 
 
 def plot_depth(path, snap, scene, open_columns) -> Path:
-    """A top-down map of the ground's snow over the open-ground mean (h/h0), with a colour bar and the
-    buildings' outlines; roofs are shown by their outline only."""
+    """A top-down map of the snow on each column's topmost surface (the ground, or a roof) over the
+    open-ground mean (h/h0), with a colour bar and the buildings' outlines."""
     import matplotlib
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
@@ -43,17 +43,17 @@ def plot_depth(path, snap, scene, open_columns) -> Path:
     path.parent.mkdir(parents=True, exist_ok=True)
     size = scene.domain.size
     h0 = open_mean(snap, open_columns)
-    ratio = snap["ground_depth"] / h0 if h0 > 0 else np.zeros_like(snap["ground_depth"])
+    ratio = snap["cover_depth"] / h0 if h0 > 0 else np.zeros_like(snap["cover_depth"])
     fig, ax = plt.subplots(figsize=(6.4, 5.4), dpi=120)
     im = ax.imshow(ratio.T, origin="lower", extent=(0, size[0], 0, size[2]), cmap="viridis",
                    vmin=0.0, vmax=max(2.0, float(np.percentile(ratio, 99))), interpolation="nearest")
     for b in scene.buildings:
         lo, hi = b.box.min, b.box.max
         ax.add_patch(Rectangle((lo[0], lo[2]), hi[0] - lo[0], hi[2] - lo[2], fill=False, ec="white", lw=1.5))
-    fig.colorbar(im, ax=ax, label="h / h0 (ground snow over the open-ground mean)")
+    fig.colorbar(im, ax=ax, label="h / h0 (snow depth over the open-ground mean)")
     ax.set_xlabel("x (m)")
     ax.set_ylabel("z (m)")
-    ax.set_title(f"{scene.name}: snow on the ground, h0 = {100 * h0:.1f} cm", fontsize=9)
+    ax.set_title(f"{scene.name}: snow on the ground and the roofs, h0 = {100 * h0:.1f} cm", fontsize=9)
     fig.tight_layout()
     fig.savefig(path)
     plt.close(fig)

@@ -156,3 +156,23 @@ def test_wind_above_the_threshold_lowers_the_cover_upwind_and_carries_it_downwin
     b = sim.cover_balance()
     assert b["held"] + b["carried"] - b["delivered"] == int(laid.astype(np.int64).sum())
     sim.close()
+
+
+def test_a_checkpoint_carries_the_cover_and_the_flakes_loads(tmp_path):
+    """20 steps, a save, a load and 20 more give the same cover, loads and flakes as 40 straight, with
+    erosion on (the lifted store, the shares due and each flake's load travel in the checkpoint)."""
+    straight = Simulation(open_field("particles", count=500, rate=7e-2))
+    straight.cover.top.from_numpy(np.full(straight.cover.shape, 3000, np.int32))
+    straight.step(20)
+    path = tmp_path / "cover.npz"
+    straight.save(path)
+    straight.step(20)
+    resumed = Simulation.load(path)
+    resumed.step(20)
+    for name in ("cover_depth", "ground_depth", "snow_pos", "snow_vel"):
+        assert np.array_equal(straight.snapshot()[name], resumed.snapshot()[name]), name
+    for f in ("load", "pending", "lifted", "share", "counts"):
+        assert np.array_equal(getattr(straight.erosion, f).to_numpy(), getattr(resumed.erosion, f).to_numpy()), f
+    assert straight.stats()["snow_eroded"] > 0
+    straight.close()
+    resumed.close()

@@ -5,15 +5,19 @@ highest box whose footprint holds the column's centre) and, where that surface i
 ground under it (`low`: the ground under a canopy or a bridge, and the strip of ground between a
 box's face and its columns' centres). `base` is the height of the top surface.
 
-A flake (Snow.flake) calls `touch` after its move:
+Before the flakes move, `freeze` copies the surfaces' heights into `level`: the flakes of a substep
+land on the surfaces as they stood at its start, so no landing depends on another flake's deposit
+(which would depend on the order the threads run in). A flake (Snow.flake) calls `touch` after its
+move, which says where it touched down:
   - inside a box, having come from above its top: it lands on the roof;
   - inside a box from the side (or from below, a canopy's underside): it does not stick; it is
     put back on the face it crossed and loses its velocity into the box, and goes on in the air;
   - a flake that is inside a box without having crossed a face (it cannot, but a live change
     could put it there) respawns as a collision;
   - under its column's top surface, it lands there: on `low` under a roof, else on `top`;
-A landed flake's load is spread over the four nearest columns on the same surface with the
-bilinear weights (whole quanta; the rounding stays in the column it landed in), and it respawns.
+A flake that settles (all of them, without erosion: cover/erosion.py decides otherwise) calls
+`deposit`: its load is spread over the four nearest columns on the same surface with the bilinear
+weights (whole quanta; the rounding stays in the column it landed in), and it respawns.
 
 `settle`, a phase after the snow's, lets snow slide: where a column's surface stands above a
 neighbour's by more than tan(repose) x the distance between them, an eighth of the excess moves

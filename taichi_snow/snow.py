@@ -188,7 +188,7 @@ class Snow:
         g = ti.Vector([0.0, -GRAVITY, 0.0])
         load = 0                                    # the quanta of snow it carries (with a cover)
         if ti.static(self.erodes):
-            load = self.erosion.take(i)
+            load = self.erosion.take(self.id[i])
         elif ti.static(self.covers):
             load = self.cover.quanta
         p, u = self.pos[i], self.vel[i]
@@ -248,7 +248,7 @@ class Snow:
                     fate = SETTLE
                     if ti.static(self.erodes):    # the wind may keep it from settling (cover/erosion.py)
                         if where == TOP:          # (the sheltered ground under a roof keeps what lands)
-                            fate, p, u = self.erosion.fate(i, self.id[i], sub, c, p, u)
+                            fate, p, u = self.erosion.fate(self.id[i], sub, c, p, u)
                     if fate == SETTLE:
                         self.cover.deposit(p, c, load, where == LOW)
                         ground = True
@@ -258,7 +258,7 @@ class Snow:
                 ti.atomic_add(self.respawned[1 - ti.cast(ground, ti.i32)], 1)
             if ti.static(self.erodes):
                 if ground:                          # a new flake brings new snow; one blown on keeps its own
-                    self.erosion.load[i] = self.cover.quanta
+                    self.erosion.renew(self.id[i])
             vy0 = 0.0                               # a new flake starts at its still-air fall speed
             if self.b[None] > 0:
                 vy0 = -GRAVITY / (self.b[None] * self.sigma)
@@ -301,10 +301,7 @@ class Snow:
         """Counting-sort the flakes by cell (stable, so deterministic)."""
         if self.sorts:
             self.grid.build()
-            pairs = [(self.pos, self.tmp_vec), (self.vel, self.tmp_vec), (self.id, self.tmp_id)]
-            if self.erodes:
-                pairs += [(self.erosion.load, self.tmp_id), (self.erosion.pending, self.tmp_id)]
-            for f, tmp in pairs:
+            for f, tmp in ((self.pos, self.tmp_vec), (self.vel, self.tmp_vec), (self.id, self.tmp_id)):
                 self.grid.reorder(f, tmp)
 
     def order(self):

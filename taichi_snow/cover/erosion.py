@@ -19,6 +19,11 @@ threshold's, from `threshold`.
   - Every move is whole quanta: cover + lifted + what the flakes carry = snowfall delivered, exactly.
     The order of the flakes does not matter: a column's lifted snow is split evenly among the flakes
     lifted from it in a substep (the rest waits), counted with integer atomics.
+  - Only the carriers' loads can differ from a flake's share (a flake that is blown on or collides
+    keeps its load, a new flake gets the share), so only they have a load and a pending column, kept
+    by id (id / CARRIERS): the other flakes read nothing more than without erosion.
+  - The wind over the cover changes slowly next to a substep: it is read, and the erosion advanced
+    by ERODE_EVERY substeps at once, every ERODE_EVERY substeps; the hand-over runs every substep.
 """
 import math
 
@@ -35,7 +40,8 @@ from .surface import COLUMN_NS
 KAPPA = 0.41        # von Karman
 Z0 = 1e-4           # m: the aerodynamic roughness of a snow surface
 RHO_AIR = 1.25      # kg/m^3
-CARRIERS = 4        # one flake in CARRIERS may be lifted back into the air from the cover
+CARRIERS = 4        # one flake in CARRIERS (id % CARRIERS == 0) may be lifted back into the air from the cover
+ERODE_EVERY = 4     # substeps between readings of the wind over the cover (and steps of the erosion)
 LIFT_STORE = 4      # flake loads that a column's lifted snow may hold, waiting for carriers
 LIFT_GAP = 1e-3     # m: a lifted flake starts this far above the snow
 SETTLE, LIFT, BLOWN = 0, 1, 2
@@ -62,26 +68,38 @@ class Erosion:
         self.lifted = runtime.field(ti.i32, shape)       # quanta lifted, waiting for carriers
         self.share = runtime.field(ti.i32, shape)        # each carrier's share, from the last substep
         self.carriers = runtime.field(ti.i32, shape)     # flakes lifted from the column this substep
-        n = max(1, count)
-        self.load = runtime.field(ti.i32, n)              # quanta each flake carries
-        self.pending = runtime.field(ti.i32, n)           # the column a flake was lifted from, or -1
+        self.n_carriers = max(1, -(-count // CARRIERS))   # flakes with id % CARRIERS == 0
+        n = self.n_carriers
+        self.load = runtime.field(ti.i32, n)              # quanta each carrier carries, by id / CARRIERS
+        self.pending = runtime.field(ti.i32, n)           # the column a carrier was lifted from, or -1
         self.counts = runtime.field(ti.i32, 2)            # [flakes lifted from the cover, flakes blown on]
         fill(self.load, np.full(n, cover.quanta, np.int32))
         fill(self.pending, np.full(n, -1, np.int32))
 
     # -- the flake's side (Snow.flake) --------------------------------------------------------------
     @ti.func
-    def take(self, i):
-        """The flake's load, with its share of the snow lifted where it left the cover."""
-        k = self.pending[i]
-        if k >= 0:
-            c = ti.Vector([k // self.cover.shape[1], k % self.cover.shape[1]])
-            self.load[i] += self.share[c]
-            self.pending[i] = -1
-        return self.load[i]
+    def take(self, fid):
+        """The load of flake `fid` (its id), a carrier's with its share of the snow lifted where it left
+        the cover."""
+        load = self.cover.quanta
+        if fid % CARRIERS == 0:
+            j = fid // CARRIERS
+            k = self.pending[j]
+            if k >= 0:
+                c = ti.Vector([k // self.cover.shape[1], k % self.cover.shape[1]])
+                self.load[j] += self.share[c]
+                self.pending[j] = -1
+            load = self.load[j]
+        return load
 
     @ti.func
-    def fate(self, i, fid, sub, c, p, u):
+    def renew(self, fid):
+        """A new flake (after it settled) carries a flake's share."""
+        if fid % CARRIERS == 0:
+            self.load[fid // CARRIERS] = self.cover.quanta
+
+    @ti.func
+    def fate(self, fid, sub, c, p, u):
         """A flake that touched the top surface of column c: SETTLE, LIFT (p, u moved off the surface,
         its share due next substep) or BLOWN."""
         U = self.wind[c]
@@ -93,7 +111,7 @@ class Erosion:
                 out = LIFT
                 p[1] = self.cover.level[c][0] + LIFT_GAP
                 u[1] = self.kick * (1.0 + uniform(fid, sub, 7, self.seed))
-                self.pending[i] = c[0] * self.cover.shape[1] + c[1]
+                self.pending[fid // CARRIERS] = c[0] * self.cover.shape[1] + c[1]
                 ti.atomic_add(self.carriers[c], 1)
             ti.atomic_add(self.counts[out - 1], 1)
         return out, p, u
@@ -128,32 +146,45 @@ class Erosion:
         ti.loop_config(serialize=self.serial)
         for i, k in ti.ndrange(*self.cover.shape):
             c = ti.Vector([i, k])
-            U = self.near_wind(c)
-            self.wind[c] = U
-            have = self.cover.top[c]
-            if U > self.threshold and have > 0:
-                x = self.coef * (U * U - self.threshold * self.threshold) * dt
-                n = ti.cast(ti.floor(x + uniform(i * self.cover.shape[1] + k, sub, 8, self.seed)), ti.i32)
-                n = ti.min(ti.min(n, have), self.store - self.lifted[c])
-                if n > 0:
-                    self.cover.top[c] = have - n
-                    self.lifted[c] += n
-            m = self.carriers[c]          # the flakes lifted from c this substep share its lifted snow
-            s = 0
-            if m > 0:
-                s = self.lifted[c] // m
-                self.lifted[c] -= s * m
-                self.carriers[c] = 0
-            self.share[c] = s
+            if sub % ERODE_EVERY == 0:
+                self.lift(c, i * self.cover.shape[1] + k, sub, dt * ERODE_EVERY)
+            self.hand_over(c)
+
+    @ti.func
+    def lift(self, c, flat, sub, dt):
+        """Column c's wind read, and dt of erosion into its lifted store."""
+        U = self.near_wind(c)
+        self.wind[c] = U
+        have = self.cover.top[c]
+        if U > self.threshold and have > 0:
+            x = self.coef * (U * U - self.threshold * self.threshold) * dt
+            n = ti.cast(ti.floor(x + uniform(flat, sub, 8, self.seed)), ti.i32)
+            n = ti.min(ti.min(n, have), self.store - self.lifted[c])
+            if n > 0:
+                self.cover.top[c] = have - n
+                self.lifted[c] += n
+
+    @ti.func
+    def hand_over(self, c):
+        """The flakes lifted from column c this substep share its lifted snow (the rest waits)."""
+        m = self.carriers[c]
+        s = 0
+        if m > 0:
+            s = self.lifted[c] // m
+            self.lifted[c] -= s * m
+            self.carriers[c] = 0
+        self.share[c] = s
 
     # -- readouts --------------------------------------------------------------------------------
     def carried(self, count) -> int:
         """Quanta the flakes carry, their shares due included, and the quanta waiting to be carried."""
-        load = self.load.to_numpy()[:count].astype(np.int64)
-        pend = self.pending.to_numpy()[:count]
+        n = -(-count // CARRIERS)
+        load = self.load.to_numpy()[:n].astype(np.int64)
+        pend = self.pending.to_numpy()[:n]
         share = self.share.to_numpy().astype(np.int64).ravel()
         due = int(share[pend[pend >= 0]].sum())
-        return int(load.sum()) + due + int(self.lifted.to_numpy().astype(np.int64).sum())
+        others = (count - n) * self.cover.quanta          # every other flake carries one share
+        return int(load.sum()) + others + due + int(self.lifted.to_numpy().astype(np.int64).sum())
 
     def fields(self):
         return {"erosion.wind": self.wind, "erosion.lifted": self.lifted, "erosion.share": self.share,

@@ -30,6 +30,7 @@ import taichi as ti
 from .. import runtime
 from ..runtime import fill
 from . import palette
+from .cover import FULL_DEPTH, cover_of, slabs, surfaces
 from .geometry import AIR_RADIUS, MoverSpheres, air_particles, air_ranges, building_boxes, frame_edges
 from .options import RenderOptions, check_size
 from .wind import LEVELS, capacity, default_slice_height, grid_wind, wind_slice
@@ -61,6 +62,18 @@ GRID_FADE = 0.35                # they fade out where a pixel covers this many s
 GROUND_SUN = 0.45               # the open ground's shade is 1 - GROUND_SUN out of the sun, 1 in it
 SPECULAR, SPECULAR_POWER = 0.45, 40     # the movers' highlight
 SHADOW_BIAS = 1e-3              # shadow rays start this far (relative) off the surface
+COVER_STEP = 0.35               # the cover's slabs are marched in steps of this many columns ...
+MAX_COVER_STEPS = 96            # ... at most this many per slab and ray,
+COVER_BISECT = 6                # and the crossing refined by this many bisections
+# the snowfall look's flakes (not --vectors): a soft blob (1 - s^2)^2 of FLAKE_SOFT x the flake's
+# projected radius, at least FLAKE_MIN_PX (a smaller flake is as much fainter as its area is
+# smaller), faded by the haze, and drawn along the streak its velocity makes in EXPOSURE seconds
+FLAKE_SOFT = 0.6               # x RenderOptions.snow_size: the blob's reach, metres
+FLAKE_MIN_PX = 1.25
+FLAKE_PEAK = 0.92
+EXPOSURE = 0.06                 # s
+STREAK_FADE = 0.35              # the streak's tail end keeps this share of the head's brightness
+MAX_STREAK_PX = 48.0
 
 
 @ti.data_oriented
@@ -86,7 +99,13 @@ class CanvasRenderer:
         self.light = palette.SUN
         boxes = building_boxes(scene)
         self.n_boxes = len(boxes)
+        self.cover = cover_of(sim)
+        self.has_cover = self.cover is not None
+        self.cover_levels = surfaces(self.cover.base.to_numpy(), self.cover.same) if self.has_cover else []
+        self._cover_key = None
+        self.cover_step = COVER_STEP * min(self.cover.cell) if self.has_cover else 0.0
         with runtime.arena() as self._arena:
+            self.slab_top = runtime.field(float, max(1, len(self.cover_levels)))   # per surface, this frame
             self.colour = runtime.vector(3, float, (H, W))      # opaque background
             self.depth = runtime.field(float, (H, W))           # view z of the opaque surface
             self.surface = runtime.field(ti.i32, (H, W))        # which surface the centre ray hit
@@ -215,8 +234,11 @@ class CanvasRenderer:
         return lam, shadow
 
     @ti.func
-    def _fogged(self, col, t, dn_norm):
-        fog = 1.0 - ti.exp(-t * dn_norm / (palette.FOG_SIDES * (self.size[0] + self.size[1] + self.size[2])))
+    def _fogged(self, col, t, dn_norm, look: ti.template()):
+        """Faded toward the horizon's colour by the distance t |d|: the seed's light fog (look 0) or
+        the snowfall's haze (look 1)."""
+        fog = 1.0 - ti.exp(-t * dn_norm / (ti.static(palette.HAZE_SIDES if look else palette.FOG_SIDES)
+                                           * (self.size[0] + self.size[1] + self.size[2])))
         return col * (1.0 - fog) + ti.Vector(palette.SKY_HORIZON) * fog
 
     @ti.func
@@ -227,7 +249,7 @@ class CanvasRenderer:
         return ti.Vector(palette.SKY_HORIZON) * (1.0 - t) + ti.Vector(palette.SKY_TOP) * t
 
     @ti.func
-    def _ground(self, cam, d, t, focal, boxes):
+    def _ground(self, cam, d, t, focal, boxes, look: ti.template()):
         """The plane y = 0: a grid every spacing over the domain's footprint, anti-aliased by the
         pixel's footprint on the ground and fading where it would alias; darker beyond the footprint.
         It keeps its colour in the sun and drops by GROUND_SUN in a shadow."""
@@ -251,20 +273,20 @@ class CanvasRenderer:
         if shadow:
             ident += 1 << 24
         shade = (1.0 - GROUND_SUN) + GROUND_SUN * lam / ti.max(self.light[1], 1e-6)
-        return self._fogged(base * shade, t, dn.norm()), ident
+        return self._fogged(base * shade, t, dn.norm(), look), ident
 
     @ti.func
-    def _box(self, cam, d, t, n, ident, boxes):
+    def _box(self, cam, d, t, n, ident, boxes, look: ti.template()):
         """A building face: Lambert shading with the sun plus ambient, and shadows."""
         p = cam + t * d
         lam, shadow = self._sunlit(p, n, t, boxes)
         if shadow:
             ident += 1 << 24
         shade = palette.AMBIENT + (1.0 - palette.AMBIENT) * lam
-        return self._fogged(ti.Vector(palette.BUILDING) * shade, t, d.normalized().norm()), ident
+        return self._fogged(ti.Vector(palette.BUILDING) * shade, t, d.normalized().norm(), look), ident
 
     @ti.func
-    def _sphere(self, cam, d, t, n, ident, boxes):
+    def _sphere(self, cam, d, t, n, ident, boxes, look: ti.template()):
         """A mover sphere: Lambert shading, shadows and a highlight (none in a shadow)."""
         L = ti.Vector(self.light)
         dn = d.normalized()
@@ -275,20 +297,131 @@ class CanvasRenderer:
             ident += 1 << 24
             spec = 0.0
         shade = palette.AMBIENT + (1.0 - palette.AMBIENT) * lam
-        return self._fogged(ti.Vector(palette.MOVER) * shade + spec, t, dn.norm()), ident
+        return self._fogged(ti.Vector(palette.MOVER) * shade + spec, t, dn.norm(), look), ident
 
     @ti.func
-    def _shade(self, cam, d, focal, boxes):
-        """Colour, view z and surface id of the ray cam + t d (d's forward component is 1)."""
+    def _shade(self, cam, d, focal, boxes, cover, look: ti.template()):
+        """Colour, view z and surface id of the ray cam + t d (d's forward component is 1); with
+        `cover` (scenes with one), the snow cover over the surface hit."""
         t, what, n, ident = self._nearest(cam, d, boxes)
         col = self._sky(d)
         if what == GROUND_HIT:
-            col, ident = self._ground(cam, d, t, focal, boxes)
+            col, ident = self._ground(cam, d, t, focal, boxes, look)
         elif what == BOX_HIT:
-            col, ident = self._box(cam, d, t, n, ident, boxes)
+            col, ident = self._box(cam, d, t, n, ident, boxes, look)
         elif what == SPHERE_HIT:
-            col, ident = self._sphere(cam, d, t, n, ident, boxes)
+            col, ident = self._sphere(cam, d, t, n, ident, boxes, look)
+        if ti.static(self.has_cover):
+            if cover != 0:
+                tc, depth, slab, nc = self._cover_hit(cam, d, t, boxes)
+                if tc < FAR:
+                    p = cam + tc * d
+                    lam, shadow = self._sunlit(p, nc, tc, boxes)
+                    shade = palette.COVER_AMBIENT + (1.0 - palette.COVER_AMBIENT) * lam
+                    snow = self._fogged(ti.Vector(palette.COVER) * shade, tc, d.norm(), look)
+                    a = ti.min(ti.max(depth / FULL_DEPTH, 0.0), 1.0)
+                    col = col * (1.0 - a) + snow * a
+                    if tc < t * (1.0 - 1e-5):                  # the snow stands in front of the surface
+                        ident = (1 << 22) + slab + (1 << 24) * ti.cast(shadow, ti.i32)
+                    t = tc
         return col, t, ident
+
+    # ---------------------------------------------------------------- the snow cover (render/cover.py)
+    @ti.func
+    def _cover_depth(self, x, z, level):
+        """Metres of snow at (x, z) on the surface at height `level`: the bilinear blend of the four
+        nearest column centres, over those on that surface only (renormalised); -1 where (x, z)'s
+        column is on another surface or outside the footprint."""
+        cv = self.cover
+        depth = -1.0
+        if 0.0 <= x <= self.size[0] and 0.0 <= z <= self.size[2]:
+            c = cv.column(ti.Vector([x, 0.0, z]))
+            if ti.abs(ti.cast(cv.base[c], float) - level) <= ti.static(cv.same):
+                fx = x / ti.static(cv.cell[0]) - 0.5
+                fz = z / ti.static(cv.cell[1]) - 0.5
+                i0 = ti.cast(ti.floor(fx), ti.i32)
+                k0 = ti.cast(ti.floor(fz), ti.i32)
+                tx, tz = fx - i0, fz - k0
+                acc, wsum = 0.0, 0.0
+                for di, dk in ti.static(((0, 0), (1, 0), (0, 1), (1, 1))):
+                    i = ti.min(ti.max(i0 + di, 0), ti.static(cv.shape[0] - 1))
+                    k = ti.min(ti.max(k0 + dk, 0), ti.static(cv.shape[1] - 1))
+                    w = (tx if di else 1.0 - tx) * (tz if dk else 1.0 - tz)
+                    if ti.abs(ti.cast(cv.base[i, k], float) - level) <= ti.static(cv.same):
+                        acc += w * ti.cast(cv.top[i, k], float)
+                        wsum += w
+                depth = acc / ti.max(wsum, 1e-6) * ti.static(cv.dq)
+        return depth
+
+    @ti.func
+    def _cover_gap(self, p, level):
+        """How far p stands above the snow on the surface at `level` (<= 0: in it); 1 off that surface
+        or where it holds no snow."""
+        dep = self._cover_depth(p[0], p[2], level)
+        f = 1.0
+        if dep > 0.0:
+            f = p[1] - (level + dep)
+        return f, dep
+
+    @ti.func
+    def _cover_hit(self, cam, d, t_max, boxes):
+        """The first point of cam + t d, t < t_max, inside the snow: each surface's slab (its level up
+        to its deepest column's top, `slab_top`) is marched in steps of COVER_STEP columns and the
+        crossing refined by bisection. Returns t (FAR: none), the depth there, the slab and the
+        normal (the height field's gradient over half a column either side)."""
+        cv = self.cover
+        tc, depth, which, hit_level = FAR, 0.0, 0, 0.0
+        n = ti.Vector([0.0, 1.0, 0.0])
+        step = ti.static(self.cover_step)
+        for s in ti.static(range(len(self.cover_levels))):
+            level = ti.static(self.cover_levels[s])
+            hi = self.slab_top[s]
+            if hi > level and (boxes != 0 or ti.static(s == 0 and self.cover_levels[0] <= self.cover.same)):
+                t0, t1 = NEAR, ti.min(t_max, tc)
+                if ti.abs(d[1]) > 1e-12:
+                    ta, tb = (level - cam[1]) / d[1], (hi - cam[1]) / d[1]
+                    t0, t1 = ti.max(t0, ti.min(ta, tb)), ti.min(t1, ti.max(ta, tb))
+                elif not (level <= cam[1] <= hi):
+                    t1 = -1.0
+                for a in ti.static((0, 2)):                  # and over the footprint
+                    if ti.abs(d[a]) > 1e-12:
+                        ta, tb = -cam[a] / d[a], (self.size[a] - cam[a]) / d[a]
+                        t0, t1 = ti.max(t0, ti.min(ta, tb)), ti.min(t1, ti.max(ta, tb))
+                    elif not (0.0 <= cam[a] <= self.size[a]):
+                        t1 = -1.0
+                if t0 <= t1:
+                    reach = (t1 - t0) * ti.sqrt(d[0] * d[0] + d[2] * d[2])
+                    m = ti.min(ti.cast(ti.ceil(reach / step), ti.i32), MAX_COVER_STEPS)
+                    m = ti.max(m, 1)
+                    prev_t, prev_f = t0, 1.0
+                    for k in range(m + 1):
+                        t = t0 + (t1 - t0) * (k / m)
+                        f, dep = self._cover_gap(cam + t * d, level)
+                        if f <= 0.0:
+                            lo_t, hi_t = prev_t, t
+                            if k > 0:
+                                for _ in range(COVER_BISECT):
+                                    mid = 0.5 * (lo_t + hi_t)
+                                    fm, _d = self._cover_gap(cam + mid * d, level)
+                                    if fm <= 0.0:
+                                        hi_t = mid
+                                    else:
+                                        lo_t = mid
+                            tc, which, hit_level = hi_t, s, level
+                            break
+                        prev_t, prev_f = t, f
+        if tc < FAR:
+            p = cam + tc * d
+            depth = ti.max(self._cover_depth(p[0], p[2], hit_level), 0.0)
+            e = ti.static(0.5 * self.cover_step / COVER_STEP)
+            h = ti.Vector([0.0, 0.0, 0.0, 0.0])
+            for q in ti.static(range(4)):
+                ox = ti.static((e, -e, 0.0, 0.0)[q])
+                oz = ti.static((0.0, 0.0, e, -e)[q])
+                dq = self._cover_depth(p[0] + ox, p[2] + oz, hit_level)
+                h[q] = dq if dq >= 0.0 else depth
+            n = ti.Vector([-(h[0] - h[1]) / (2.0 * e), 1.0, -(h[2] - h[3]) / (2.0 * e)]).normalized()
+        return tc, depth, which, n
 
     @ti.func
     def _ray(self, right, up, fwd, focal, x, y):
@@ -297,9 +430,10 @@ class CanvasRenderer:
 
     @ti.kernel
     def _background(self, cam: ti.math.vec3, right: ti.math.vec3, up: ti.math.vec3, fwd: ti.math.vec3,
-                    focal: float, boxes: ti.i32):
+                    focal: float, boxes: ti.i32, cover: ti.i32, look: ti.template()):
         for i, j in self.colour:
-            col, t, ident = self._shade(cam, self._ray(right, up, fwd, focal, j + 0.5, i + 0.5), focal, boxes)
+            col, t, ident = self._shade(cam, self._ray(right, up, fwd, focal, j + 0.5, i + 0.5), focal, boxes,
+                                        cover, look)
             self.colour[i, j] = col
             self.depth[i, j] = t
             self.surface[i, j] = ident
@@ -313,7 +447,7 @@ class CanvasRenderer:
 
     @ti.kernel
     def _antialias(self, cam: ti.math.vec3, right: ti.math.vec3, up: ti.math.vec3, fwd: ti.math.vec3,
-                   focal: float, boxes: ti.i32):
+                   focal: float, boxes: ti.i32, cover: ti.i32, look: ti.template()):
         """Pixels on an edge between surfaces (silhouettes, box faces, shadow borders) get 4 rays
         on a rotated grid instead of one; the depth stays the centre ray's."""
         W, H = self.width, self.height
@@ -333,7 +467,8 @@ class CanvasRenderer:
                 for k in range(4):                 # rotated grid: columns 1, 3, 0, 2 of rows 0..3
                     ox = 0.125 + 0.25 * ((k % 2) * 2 + 1 - k // 2)
                     oy = 0.125 + 0.25 * k
-                    c, _, _ = self._shade(cam, self._ray(right, up, fwd, focal, j + ox, i + oy), focal, boxes)
+                    c, _, _ = self._shade(cam, self._ray(right, up, fwd, focal, j + ox, i + oy), focal, boxes,
+                                          cover, look)
                     acc += c
                 self.colour[i, j] = 0.25 * acc
 
@@ -498,6 +633,71 @@ class CanvasRenderer:
         for q in range(self.n_snow):
             self._disc(SNOW, ti.cast(self.snow_pos[q], float), radius, cam, right, up, fwd, focal, True)
 
+    @ti.func
+    def _flake(self, p, v, radius, peak0, exposure, cam, right, up, fwd, focal):
+        """A flake in the snowfall look: a soft blob, fainter with the haze and, moving, drawn along
+        the streak from p back to p - v EXPOSURE (its tail fading to STREAK_FADE), into SNOW."""
+        d = p - cam
+        z = d.dot(fwd)
+        if NEAR < z < FAR:                                # also false for NaN
+            W, H = self.width, self.height
+            x = 0.5 * W + focal * d.dot(right) / z
+            y = 0.5 * H - focal * d.dot(up) / z
+            r = radius * focal / z
+            R = ti.min(ti.max(r, FLAKE_MIN_PX), MAX_DISC_PX)
+            peak = peak0 * ti.min(r / R, 1.0) ** 2
+            peak *= ti.exp(-d.norm() / ti.static(palette.HAZE_SIDES * (self.size[0] + self.size[1] + self.size[2])))
+            tail = p - v * exposure
+            sx, sy = 0.0, 0.0                             # the streak on the screen, head to tail
+            dt_ = tail - cam
+            zt = dt_.dot(fwd)
+            if zt > NEAR:
+                sx = 0.5 * W + focal * dt_.dot(right) / zt - x
+                sy = 0.5 * H - focal * dt_.dot(up) / zt - y
+            L = ti.sqrt(sx * sx + sy * sy)
+            if L > MAX_STREAK_PX:
+                sx, sy, L = sx * (MAX_STREAK_PX / L), sy * (MAX_STREAK_PX / L), MAX_STREAK_PX
+            peak *= 2.0 * R / (2.0 * R + 0.5 * L)         # the light spread along the streak
+            xa, xb = ti.min(x, x + sx) - R, ti.max(x, x + sx) + R
+            ya, yb = ti.min(y, y + sy) - R, ti.max(y, y + sy) + R
+            if xb > 0.0 and xa < W and yb > 0.0 and ya < H and peak * FULL >= 0.5:
+                j0 = ti.max(ti.cast(ti.floor(xa), ti.i32), 0)
+                j1 = ti.min(ti.cast(ti.floor(xb), ti.i32), W - 1)
+                i0 = ti.max(ti.cast(ti.floor(ya), ti.i32), 0)
+                i1 = ti.min(ti.cast(ti.floor(yb), ti.i32), H - 1)
+                zmin = FAR
+                for a in range(i0 // TILE, i1 // TILE + 1):
+                    for b in range(j0 // TILE, j1 // TILE + 1):
+                        zmin = ti.min(zmin, self.tile_depth[a, b])
+                in_front = z < zmin
+                inv_l2 = 1.0 / ti.max(L * L, 1e-12)
+                inv_r2 = 1.0 / (R * R)
+                for ii in range(i0, i1 + 1):
+                    py = ii + 0.5 - y
+                    for jj in range(j0, j1 + 1):
+                        visible = in_front
+                        if not in_front:
+                            visible = z < self.depth[ii, jj]
+                        if visible:
+                            px = jj + 0.5 - x
+                            u = 0.0
+                            if L > 1e-6:
+                                u = ti.min(ti.max((px * sx + py * sy) * inv_l2, 0.0), 1.0)
+                            ex, ey = px - u * sx, py - u * sy
+                            s2 = (ex * ex + ey * ey) * inv_r2
+                            if s2 < 1.0:
+                                c = peak * (1.0 - s2) ** 2 * (1.0 - (1.0 - STREAK_FADE) * u)
+                                q = ti.cast(c * FULL + 0.5, ti.i32)
+                                if self.cov[SNOW, ii, jj] < q:        # a cheap read skips most atomics
+                                    ti.atomic_max(self.cov[SNOW, ii, jj], q)
+
+    @ti.kernel
+    def _flakes(self, cam: ti.math.vec3, right: ti.math.vec3, up: ti.math.vec3, fwd: ti.math.vec3, focal: float,
+                radius: float, peak: float, exposure: float):
+        for q in range(self.n_snow):
+            self._flake(ti.cast(self.snow_pos[q], float), ti.cast(self.snow_vel[q], float), radius, peak, exposure,
+                        cam, right, up, fwd, focal)
+
     @ti.kernel
     def _vectors(self, cam: ti.math.vec3, right: ti.math.vec3, up: ti.math.vec3, fwd: ti.math.vec3, focal: float,
                  scale: float):
@@ -550,6 +750,15 @@ class CanvasRenderer:
         fill(self.wind_tag, tag)
         return n
 
+    def _cover_frame(self):
+        """This frame's cover into slab_top; returns a key that changes when the cover does."""
+        top = self.cover.top.to_numpy()
+        if self._cover_key is None or not np.array_equal(top, self._cover_key[1]):
+            base = self.cover.base.to_numpy()
+            fill(self.slab_top, slabs(self.cover_levels, base, top * self.cover.dq, self.cover.same))
+            self._cover_key = (self._cover_key[0] + 1 if self._cover_key else 0, top)
+        return self._cover_key[0]
+
     def render(self, camera, options: RenderOptions = None) -> np.ndarray:
         """The frame as a (height, width, 3) uint8 array, row 0 at the top."""
         options = RenderOptions() if options is None else options
@@ -571,13 +780,17 @@ class CanvasRenderer:
         layers |= ((1 << AIR_FREE) | (1 << AIR_FIXED)) if air else 0
         layers |= (1 << SNOW) if snow else 0
         layers |= (1 << VECTOR) if vectors else 0
-        key = (tuple(pos), tuple(r), tuple(u), tuple(f), focal, boxes)
+        look = 0 if options.show_vectors else 1   # the seed's view (--vectors) or the snowfall's
+        cover = int(self.has_cover and bool(options.show_cover))
+        key = (tuple(pos), tuple(r), tuple(u), tuple(f), focal, boxes, look, cover)
+        if cover:
+            key += (self._cover_frame(),)
         if self.n_spheres:
             self.spheres.place()
             key += tuple(self.sphere_c.to_numpy()[: self.n_spheres].ravel())
         if key != self._background_key:      # the opaque background is redrawn only when it changes
-            self._background(*view, boxes)
-            self._antialias(*view, boxes)
+            self._background(*view, boxes, cover, look)
+            self._antialias(*view, boxes, cover, look)
             self._background_key = key
         self._clear(layers)
         self._tiles()
@@ -585,8 +798,10 @@ class CanvasRenderer:
         if air:
             (_, n_free), (_, fixed_hi) = self._air_shown[bool(boxes)]
             self._air(*view, AIR_RADIUS * self.spacing, n_free, fixed_hi)
-        if snow:
+        if snow and look == 0:
             self._snow(*view, float(options.snow_size))
+        elif snow:
+            self._flakes(*view, FLAKE_SOFT * float(options.snow_size), FLAKE_PEAK, EXPOSURE)
         if vectors:
             self._vectors(*view, float(options.vector_scale))
         if wind:

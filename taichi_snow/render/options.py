@@ -11,10 +11,12 @@ MAX_PIXELS = 7680 * 4320
 @dataclass
 class RenderOptions:
     show_air: bool = False        # free air red, fixed air (layers, walls) purple
-    show_vectors: bool = False    # snow velocity vectors, length = vel * vector_scale seconds
+    show_vectors: bool = False    # the seed's view: hard snow dots and velocity vectors (length = vel * vector_scale
+                                  # seconds), the light fog; off: soft flakes with streaks, and haze (the snowfall look)
     show_buildings: bool = True
     vector_scale: float = 0.5
     snow_size: float = 0.35       # flake radius in metres (projected; at least 1 pixel)
+    show_cover: bool = True       # scenes with a cover: the snow lying on the ground and the roofs
     show_wind: bool = True        # grid air only: the wind as arrows on a horizontal slice (render/wind.py)
     slice_height: float = None    # metres; None: half the tallest building, or a quarter of the domain
 

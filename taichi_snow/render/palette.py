@@ -22,6 +22,8 @@ FRAME = (0.86, 0.90, 0.96)           # the domain's 12 edges: thin light lines
 FIXED_AIR = (0.58, 0.22, 0.78)       # fixed air (layers, walls): purple, as in the seed
 FREE_AIR = (0.92, 0.12, 0.10)        # free air: red, as in the seed
 SNOW = (1.00, 1.00, 1.00)
+COVER = (0.93, 0.95, 0.99)           # the snow cover on the ground and the roofs (a touch blue)
+COVER_AMBIENT = 0.52                 # snow scatters: its shade is COVER_AMBIENT + (1 - COVER_AMBIENT) max(n . SUN, 0)
 VECTOR = (0.06, 0.12, 0.42)          # velocity vectors: dark blue
 WIND_SLOW = (0.30, 0.95, 0.95)       # the grid wind's arrows: cyan at rest ...
 WIND_FAST = (1.00, 0.93, 0.10)       # ... to yellow at the slice's fastest
@@ -30,6 +32,7 @@ _SUN = np.array([0.55, 0.75, 0.22])  # towards the sun: the top, +z and +x faces
 SUN = tuple(float(x) for x in _SUN / np.linalg.norm(_SUN))
 AMBIENT = 0.34
 FOG_SIDES = 3.0                      # fog: 1/e at this many times the sum of the domain's sides
+HAZE_SIDES = 1.6                     # ... in the snowfall look (not --vectors): falling snow hazes the view
 SHADOW = 0.45                        # the sun's share left in a shadow (canvas only: GGUI has no shadows)
 
 
@@ -38,8 +41,8 @@ def lit_up_face() -> float:
     return AMBIENT + (1.0 - AMBIENT) * SUN[1]
 
 
-def fogged(colour, distance, size):
+def fogged(colour, distance, size, sides=FOG_SIDES):
     """Colours (n, 3) seen from `distance` metres (n,) away, faded towards the horizon's colour as
-    the canvas's kernels do it per pixel."""
-    fog = 1.0 - np.exp(-np.asarray(distance, float) / (FOG_SIDES * float(np.sum(size))))
+    the canvas's kernels do it per pixel (1/e at `sides` x the sum of the domain's sides)."""
+    fog = 1.0 - np.exp(-np.asarray(distance, float) / (sides * float(np.sum(size))))
     return np.asarray(colour, float) * (1.0 - fog[:, None]) + np.asarray(SKY_HORIZON) * fog[:, None]

@@ -1,0 +1,117 @@
+"""The snow cover (Simulation.cover, scene section cover:) as both renderers draw it.
+
+The cover is a height map over the x-z footprint: column (i, k) covers x in [i c_x, (i+1) c_x],
+z in [k c_z, (k+1) c_z] and holds `depth` metres of snow on its topmost upward surface, whose height
+is `base` (0: the ground, else a roof). Columns whose bases differ by no more than the cover's own
+`same` are one surface; the renderers never join two surfaces (no snow ramps from the ground up a
+building's face).
+
+The canvas ray-marches the height field in kernels (canvas.py: the slabs of `slabs`, and the same
+normalised bilinear blend of the nearest column centres on one surface as here); GGUI draws the
+mesh `cover_mesh` builds (NumPy, every frame). Thin snow lets the surface under it show through:
+the cover's opacity is depth / FULL_DEPTH, fully white from FULL_DEPTH.
+"""
+import numpy as np
+
+from . import palette
+
+FULL_DEPTH = 0.03            # m: the cover is opaque from this depth; thinner, the surface shows through
+LIFT = 0.01                  # m: GGUI's cover stands at least this far above its surface (no z-fighting)
+
+
+def cover_of(sim):
+    """The Simulation's cover, or None (a scene without a cover: nothing here runs)."""
+    return getattr(sim, "cover", None)
+
+
+def depth_readout(cover):
+    """(mean, max) depth in metres as Simulation.stats() gives them (cover_mean_depth_m over the open
+    columns, cover_max_depth_m over the top and the ground), read from the cover's fields alone."""
+    top, ground = cover.depths()
+    mean = float(top[cover.open].mean()) if cover.open.any() else 0.0
+    return mean, float(max(top.max(), ground.max()))
+
+
+def surfaces(base, same):
+    """The distinct surface heights of a cover's `base` (m_x, m_z), ascending: one per level, the
+    levels closer than `same` merged."""
+    levels = []
+    for b in np.unique(np.asarray(base, float)):
+        if not levels or b - levels[-1] > same:
+            levels.append(float(b))
+    return levels
+
+
+def slabs(levels, base, depth, same):
+    """Per surface level: the highest top of its snow (level + its deepest column), or the level
+    itself where it holds none."""
+    out = []
+    for lv in levels:
+        on = np.abs(base - lv) <= same
+        out.append(lv + (float(depth[on].max()) if on.any() else 0.0))
+    return np.array(out, float)
+
+
+def _shared(a, di, dk, fill):
+    """a shifted so that entry (i, k) holds a[i + di, k + dk] (fill beyond the edges)."""
+    m, n = a.shape
+    out = np.full((m, n), fill, dtype=a.dtype)
+    i0, i1 = max(0, -di), min(m, m - di)
+    k0, k1 = max(0, -dk), min(n, n - dk)
+    out[i0:i1, k0:k1] = a[i0 + di:i1 + di, k0 + dk:k1 + dk]
+    return out
+
+
+def cover_mesh(base, depth, cell, same):
+    """GGUI's mesh of the cover: one quad per column, its four corners at the mean height of the
+    columns that share the corner and stand on the column's surface (so neighbouring quads on one
+    surface meet, and quads of two surfaces never do), normals from those heights' gradient, and
+    per-vertex opacity depth / FULL_DEPTH. Returns vertices (4 m_x m_z, 3) float32, normals (same),
+    alpha (4 m_x m_z,) and indices (6 m_x m_z,) int32; column (i, k)'s corners are 4 (i m_z + k) + 0..3
+    in the order (0, 0), (0, 1), (1, 1), (1, 0)."""
+    base = np.asarray(base, float)
+    depth = np.asarray(depth, float)
+    m, n = base.shape
+    cx, cz = (float(c) for c in cell)
+    h = base + depth
+    corners = ((0, 0), (0, 1), (1, 1), (1, 0))
+    ch = np.zeros((4, m, n))          # each column's corner heights (top of the snow)
+    cd = np.zeros((4, m, n))          # ... and depths
+    for c, (ci, ck) in enumerate(corners):
+        s_h = np.zeros((m, n))
+        s_d = np.zeros((m, n))
+        cnt = np.zeros((m, n))
+        for ei in (ci - 1, ci):           # the columns sharing corner (i + ci, k + ck)
+            for ek in (ck - 1, ck):
+                b = _shared(base, ei, ek, np.nan)
+                ok = np.abs(b - base) <= same             # NaN (off the edge): False
+                s_h += np.where(ok, _shared(h, ei, ek, 0.0), 0.0)
+                s_d += np.where(ok, _shared(depth, ei, ek, 0.0), 0.0)
+                cnt += ok
+        ch[c] = s_h / cnt                 # cnt >= 1: the column itself
+        cd[c] = s_d / cnt
+    # the normal of each column's quad from its corners' heights (the mean slope along x and z),
+    # averaged over the quads on one surface sharing a vertex would smooth it; per quad is enough
+    gx = 0.5 * ((ch[3] + ch[2]) - (ch[0] + ch[1])) / cx
+    gz = 0.5 * ((ch[1] + ch[2]) - (ch[0] + ch[3])) / cz
+    nq = np.stack([-gx, np.ones_like(gx), -gz], axis=-1)
+    nq /= np.linalg.norm(nq, axis=-1, keepdims=True)
+    ii, kk = np.meshgrid(np.arange(m), np.arange(n), indexing="ij")
+    verts = np.zeros((m, n, 4, 3))
+    for c, (ci, ck) in enumerate(corners):
+        verts[:, :, c, 0] = (ii + ci) * cx
+        verts[:, :, c, 1] = np.maximum(ch[c], base + LIFT)
+        verts[:, :, c, 2] = (kk + ck) * cz
+    alpha = np.clip(cd.transpose(1, 2, 0) / FULL_DEPTH, 0.0, 1.0)
+    normals = np.repeat(nq[:, :, None, :], 4, axis=2)
+    q = 4 * np.arange(m * n, dtype=np.int32)[:, None]
+    idx = (q + np.array([0, 1, 2, 0, 2, 3], np.int32)).ravel()
+    return (verts.reshape(-1, 3).astype(np.float32), normals.reshape(-1, 3).astype(np.float32),
+            alpha.reshape(-1), idx.astype(np.int32))
+
+
+def cover_colours(verts, alpha, eye, size):
+    """RGBA per vertex of the cover's mesh: palette.COVER fogged by the distance from the eye as the
+    canvas fogs it, opacity `alpha`."""
+    rgb = palette.fogged(np.tile(palette.COVER, (len(verts), 1)), np.linalg.norm(verts - eye, axis=1), size)
+    return np.concatenate([rgb, np.asarray(alpha, float)[:, None]], axis=1).astype(np.float32)

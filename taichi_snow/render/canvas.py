@@ -68,10 +68,10 @@ COVER_BISECT = 6                # and the crossing refined by this many bisectio
 # the snowfall look's flakes (not --vectors): a soft blob (1 - s^2)^2 of FLAKE_SOFT x the flake's
 # projected radius, at least FLAKE_MIN_PX (a smaller flake is as much fainter as its area is
 # smaller), faded by the haze, and drawn along the streak its velocity makes in EXPOSURE seconds
-FLAKE_SOFT = 0.6               # x RenderOptions.snow_size: the blob's reach, metres
+FLAKE_SOFT = 0.5               # x RenderOptions.snow_size: the blob's reach, metres
 FLAKE_MIN_PX = 1.25
-FLAKE_PEAK = 0.92
-EXPOSURE = 0.06                 # s
+FLAKE_PEAK = 0.85
+EXPOSURE = 0.035                # s
 STREAK_FADE = 0.35              # the streak's tail end keeps this share of the head's brightness
 MAX_STREAK_PX = 48.0
 
@@ -319,7 +319,7 @@ class CanvasRenderer:
                     lam, shadow = self._sunlit(p, nc, tc, boxes)
                     shade = palette.COVER_AMBIENT + (1.0 - palette.COVER_AMBIENT) * lam
                     snow = self._fogged(ti.Vector(palette.COVER) * shade, tc, d.norm(), look)
-                    a = ti.min(ti.max(depth / FULL_DEPTH, 0.0), 1.0)
+                    a = 1.0 - (1.0 - ti.min(ti.max(depth / FULL_DEPTH, 0.0), 1.0)) ** 2     # cover.opacity
                     col = col * (1.0 - a) + snow * a
                     if tc < t * (1.0 - 1e-5):                  # the snow stands in front of the surface
                         ident = (1 << 22) + slab + (1 << 24) * ti.cast(shadow, ti.i32)

@@ -9,7 +9,7 @@ building's face).
 The canvas ray-marches the height field in kernels (canvas.py: the slabs of `slabs`, and the same
 normalised bilinear blend of the nearest column centres on one surface as here); GGUI draws the
 mesh `cover_mesh` builds (NumPy, every frame). Thin snow lets the surface under it show through:
-the cover's opacity is depth / FULL_DEPTH, fully white from FULL_DEPTH.
+the cover's opacity is 1 - (1 - depth / FULL_DEPTH)^2 (`opacity`), fully white from FULL_DEPTH.
 """
 import numpy as np
 
@@ -30,6 +30,12 @@ def depth_readout(cover):
     top, ground = cover.depths()
     mean = float(top[cover.open].mean()) if cover.open.any() else 0.0
     return mean, float(max(top.max(), ground.max()))
+
+
+def opacity(depth):
+    """The cover's opacity over its surface at `depth` metres: 1 - (1 - depth / FULL_DEPTH)^2, so a
+    centimetre already hides most of the ground; 1 from FULL_DEPTH."""
+    return 1.0 - (1.0 - np.clip(np.asarray(depth, float) / FULL_DEPTH, 0.0, 1.0)) ** 2
 
 
 def surfaces(base, same):
@@ -66,7 +72,7 @@ def cover_mesh(base, depth, cell, same):
     """GGUI's mesh of the cover: one quad per column, its four corners at the mean height of the
     columns that share the corner and stand on the column's surface (so neighbouring quads on one
     surface meet, and quads of two surfaces never do), normals from those heights' gradient, and
-    per-vertex opacity depth / FULL_DEPTH. Returns vertices (4 m_x m_z, 3) float32, normals (same),
+    per-vertex `opacity`. Returns vertices (4 m_x m_z, 3) float32, normals (same),
     alpha (4 m_x m_z,) and indices (6 m_x m_z,) int32; column (i, k)'s corners are 4 (i m_z + k) + 0..3
     in the order (0, 0), (0, 1), (1, 1), (1, 0)."""
     base = np.asarray(base, float)
@@ -102,7 +108,7 @@ def cover_mesh(base, depth, cell, same):
         verts[:, :, c, 0] = (ii + ci) * cx
         verts[:, :, c, 1] = np.maximum(ch[c], base + LIFT)
         verts[:, :, c, 2] = (kk + ck) * cz
-    alpha = np.clip(cd.transpose(1, 2, 0) / FULL_DEPTH, 0.0, 1.0)
+    alpha = opacity(cd.transpose(1, 2, 0))
     normals = np.repeat(nq[:, :, None, :], 4, axis=2)
     q = 4 * np.arange(m * n, dtype=np.int32)[:, None]
     idx = (q + np.array([0, 1, 2, 0, 2, 3], np.int32)).ravel()
@@ -110,8 +116,8 @@ def cover_mesh(base, depth, cell, same):
             alpha.reshape(-1), idx.astype(np.int32))
 
 
-def cover_colours(verts, alpha, eye, size):
+def cover_colours(verts, alpha, eye, size, sides=palette.FOG_SIDES):
     """RGBA per vertex of the cover's mesh: palette.COVER fogged by the distance from the eye as the
     canvas fogs it, opacity `alpha`."""
-    rgb = palette.fogged(np.tile(palette.COVER, (len(verts), 1)), np.linalg.norm(verts - eye, axis=1), size)
+    rgb = palette.fogged(np.tile(palette.COVER, (len(verts), 1)), np.linalg.norm(verts - eye, axis=1), size, sides)
     return np.concatenate([rgb, np.asarray(alpha, float)[:, None]], axis=1).astype(np.float32)

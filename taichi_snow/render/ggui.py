@@ -19,6 +19,7 @@ import taichi as ti
 from .. import runtime
 from ..runtime import fill
 from . import palette
+from .cover import cover_colours, cover_mesh, cover_of
 from .geometry import (AIR_RADIUS, GROUND_REACH, MoverSpheres, air_particles, air_ranges, box_mesh, building_boxes,
                        frame_edges, ground_grid, ground_mesh)
 from .options import check_size
@@ -27,6 +28,16 @@ from .wind import capacity, default_slice_height, grid_wind, level_colour, wind_
 LIGHT_DISTANCE = 100.0      # the point light sits this many domain sides away along SUN: nearly parallel
 LINE_WIDTH, VECTOR_WIDTH, WIND_WIDTH = 1.5, 1.0, 2.0     # line widths (ground grid and frame; vectors;
                                                           # the grid wind's arrows), pixels
+# The snowfall look's flakes (not --vectors): GGUI draws a particle as a lit ball, but blends a
+# per-vertex RGBA colour, and colour / AMBIENT saturates the lighting (a flat disc). Each flake is
+# FLAKE_LAYERS such discs, drawn in this order (so each blends over the last): a core, a wider
+# fainter disc and a faint halo round it (radius x snow_size, opacity), and a faint tail at
+# p - v EXPOSURE where the flake moves fast (opacity x min(1, (speed - STREAK_FROM) / STREAK_OVER)).
+FLAKE_DISCS = ((0.22, 0.7), (0.38, 0.3), (0.6, 0.12))
+TAIL = (0.25, 0.22)
+FLAKE_LAYERS = len(FLAKE_DISCS) + 1
+EXPOSURE = 0.05                  # s
+STREAK_FROM, STREAK_OVER = 1.5, 3.0     # m/s
 
 
 def _mesh_fields(mesh):
@@ -59,6 +70,8 @@ class GGUIDrawer:
         self.size = np.asarray(scene.domain.size, float)
         self.spacing = float(scene.domain.spacing)
         self.n_snow = int(sim.snow.count)
+        self.cover = cover_of(sim)
+        self._cover_for = None                     # the (cover, eye, look) the cover's mesh was made for
         self.air_particles = air_particles(sim)
         self.n_air = int(self.air_particles.count) if self.air_particles is not None else 0
         self._air_shown = {b: air_ranges(sim.layout, b) for b in (False, True)} if self.n_air else {}
@@ -83,8 +96,21 @@ class GGUIDrawer:
             # the ground's grid and the domain frame, in one lines call (thin and thick lines alike)
             grid, frame = ground_grid(self.size, self.spacing), frame_edges(self.size).reshape(-1, 3)
             self.lines = _lines_field(np.concatenate([grid, frame]))
+            self.n_grid_lines, self.n_frame_lines = len(grid), len(frame)
             self.line_colour = runtime.vector(3, ti.f32, len(grid) + len(frame))
             fill(self.line_colour, np.float32([palette.GROUND_LINE] * len(grid) + [palette.FRAME] * len(frame)))
+            nf = FLAKE_LAYERS * max(1, self.n_snow)
+            self.flake_p = runtime.vector(3, ti.f32, nf)
+            self.flake_c = runtime.vector(4, ti.f32, nf)
+            self.flake_r = runtime.field(ti.f32, nf)
+            if self.cover is not None:
+                m, n = self.cover.shape
+                self.cover_v = runtime.vector(3, ti.f32, 4 * m * n)
+                self.cover_n = runtime.vector(3, ti.f32, 4 * m * n)
+                self.cover_c = runtime.vector(4, ti.f32, 4 * m * n)
+                self.cover_i = runtime.field(ti.i32, 6 * m * n)
+                fill(self.cover_i, (4 * np.arange(m * n, dtype=np.int32)[:, None]
+                                    + np.array([0, 1, 2, 0, 2, 3], np.int32)).ravel())
             self.wind_v = runtime.vector(3, ti.f32, 2 * max(1, self.wind_capacity))
             self.wind_c = runtime.vector(3, ti.f32, 2 * max(1, self.wind_capacity))
 
@@ -103,13 +129,47 @@ class GGUIDrawer:
             for i in range(self.n_air):
                 self.air[i] = ti.cast(self.air_particles.pos[i], ti.f32)
 
-    def _fog_ground(self, eye):
+    @ti.kernel
+    def copy_flakes(self, eye: ti.math.vec3, radius: ti.f32, haze: ti.f32):
+        """The snowfall look's flakes: FLAKE_LAYERS discs each (see FLAKE_DISCS), layer-major, faded
+        toward the sky with the distance from the eye (1/e at `haze` metres)."""
+        n = self.n_snow
+        for i in range(n):
+            p = ti.cast(self.sim.snow.pos[i], ti.f32)
+            v = ti.cast(self.sim.snow.vel[i], ti.f32)
+            keep = ti.exp(-(p - eye).norm() / haze)
+            rgb = (ti.Vector(palette.SNOW) * keep + ti.Vector(palette.SKY_FLAT) * (1.0 - keep)) / palette.AMBIENT
+            for k in ti.static(range(FLAKE_LAYERS - 1)):
+                r, a = ti.static(FLAKE_DISCS[k])
+                self.flake_p[k * n + i] = p
+                self.flake_r[k * n + i] = r * radius
+                self.flake_c[k * n + i] = ti.Vector([rgb[0], rgb[1], rgb[2], a * keep])
+            fast = ti.min(ti.max((v.norm() - STREAK_FROM) / STREAK_OVER, 0.0), 1.0)
+            j = (FLAKE_LAYERS - 1) * n + i
+            self.flake_p[j] = p - v * EXPOSURE
+            self.flake_r[j] = TAIL[0] * radius
+            self.flake_c[j] = ti.Vector([rgb[0], rgb[1], rgb[2], TAIL[1] * keep * fast])
+
+    def _draw_cover(self, scene, eye, sides):
+        """The cover's mesh (render/cover.py), rebuilt when the cover, the eye or the fog changes."""
+        c = self.cover
+        top = c.top.to_numpy()
+        key = self._cover_for
+        if key is None or not (np.array_equal(top, key[0]) and np.array_equal(eye, key[1]) and sides == key[2]):
+            v, nrm, alpha, _ = cover_mesh(c.base.to_numpy(), top * c.dq, c.cell, c.same)
+            self.cover_v.from_numpy(v)
+            self.cover_n.from_numpy(nrm)
+            self.cover_c.from_numpy(cover_colours(v, alpha, eye, self.size, sides))
+            self._cover_for = (top, eye, sides)
+        scene.mesh(self.cover_v, self.cover_i, self.cover_n, per_vertex_color=self.cover_c)
+
+    def _fog_ground(self, eye, sides=palette.FOG_SIDES):
         """The ground's vertex colours, fogged by their distance from the eye as the canvas does, and
         divided by the shade GGUI's light gives an upward face (the canvas keeps the ground's colour)."""
-        if self._fogged_from is not None and np.array_equal(eye, self._fogged_from):
+        if self._fogged_from is not None and np.array_equal(eye, self._fogged_from[0]) and sides == self._fogged_from[1]:
             return
-        self._fogged_from = eye
-        col = palette.fogged(self._ground_base, np.linalg.norm(self._ground_v - eye, axis=1), self.size)
+        self._fogged_from = (eye, sides)
+        col = palette.fogged(self._ground_base, np.linalg.norm(self._ground_v - eye, axis=1), self.size, sides)
         self.ground_colour.from_numpy(np.minimum(col / palette.lit_up_face(), 1.0).astype(np.float32))
 
     def _upload_wind(self, options) -> int:
@@ -135,13 +195,23 @@ class GGUIDrawer:
         scene.ambient_light((palette.AMBIENT,) * 3)
         light = 0.5 * self.size + np.asarray(palette.SUN) * LIGHT_DISTANCE * float(self.size.max())
         scene.point_light(pos=tuple(map(float, light)), color=(1.0 - palette.AMBIENT,) * 3)
+        classic = bool(options.show_vectors)          # the seed's view; else the snowfall look
+        sides = palette.FOG_SIDES if classic else palette.HAZE_SIDES
+        eye = np.array(camera.curr_position, float)
         self.copy_state(options.vector_scale)
         self.spheres.place()
-        self._fog_ground(np.array(camera.curr_position, float))
+        self._fog_ground(eye, sides)
         scene.mesh(self.ground_v, self.ground_i, self.ground_n, per_vertex_color=self.ground_colour, two_sided=True)
-        scene.lines(self.lines, width=LINE_WIDTH, per_vertex_color=self.line_colour)
+        covered = self.cover is not None and options.show_cover
+        if covered:            # the cover hides the ground's grid (the canvas draws it under the snow)
+            scene.lines(self.lines, width=LINE_WIDTH, per_vertex_color=self.line_colour,
+                        vertex_offset=self.n_grid_lines, vertex_count=self.n_frame_lines)
+        else:
+            scene.lines(self.lines, width=LINE_WIDTH, per_vertex_color=self.line_colour)
         if self.n_box_idx and options.show_buildings:
             scene.mesh(self.box_v, self.box_i, self.box_n, color=palette.BUILDING)
+        if covered:
+            self._draw_cover(scene, eye, sides)
         if self.spheres.n:
             scene.particles(self.spheres.c, radius=self.spheres.max_radius * self._radius_scale,
                             per_vertex_radius=self.sphere_radius, color=palette.MOVER, index_count=self.spheres.n)
@@ -151,7 +221,12 @@ class GGUIDrawer:
                                         (palette.FREE_AIR, palette.FIXED_AIR)):
                 if hi > lo:
                     scene.particles(self.air, radius=r, color=colour, index_offset=lo, index_count=hi - lo)
-        if self.n_snow:
+        if self.n_snow and not classic:
+            r = float(options.snow_size) * self._radius_scale
+            self.copy_flakes(ti.Vector(list(map(float, eye))), r, sides * float(np.sum(self.size)))
+            scene.particles(self.flake_p, radius=r, per_vertex_color=self.flake_c, per_vertex_radius=self.flake_r,
+                            index_count=FLAKE_LAYERS * self.n_snow)
+        elif self.n_snow:
             scene.particles(self.snow, radius=options.snow_size * self._radius_scale, color=palette.SNOW, index_count=self.n_snow)
             if options.show_vectors:
                 scene.lines(self.vec, width=VECTOR_WIDTH, color=palette.VECTOR, vertex_count=2 * self.n_snow)

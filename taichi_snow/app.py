@@ -262,6 +262,8 @@ class DemoState:
             rows.append(("text", self._grid_line()))
         rows += [("text", f"snow: {sim.snow.count}"),
                 ("text", f"respawned: ground {ground}  collision {coll}   t = {sim.t:.1f} s")]
+        if getattr(sim, "cover", None) is not None:
+            rows.append(("text", self._cover_line()))
         if self.message:
             rows.append(("text", f"not loaded: {self.message}"))
         rows += [("button", "resume" if self.paused else "pause", self.toggle_pause),
@@ -269,7 +271,9 @@ class DemoState:
                  ("button", "reset", lambda: self.load(self.path))]
         rows += self._air_rows()
         rows += [("checkbox", "air particles", "show_air") if air is not None else _off("air particles", "none"),
-                 ("checkbox", "snow vectors", "show_vectors"),
+                 ("checkbox", "snow vectors (the seed's dots)", "show_vectors"),
+                 ("checkbox", "snow cover", "show_cover") if getattr(sim, "cover", None) is not None
+                 else _off("snow cover", "no cover: section"),
                  ("checkbox", "buildings", "show_buildings"),
                  ("slider", "speed (x real time)", "float", self.clock.speed, 0.1, max(4.0, self.clock.speed),
                   self.set_speed)]
@@ -301,6 +305,13 @@ class DemoState:
                  ("text", "right-drag orbit, WASD move, left-drag: gust")]
         return rows
 
+
+    def _cover_line(self) -> str:
+        """The cover's readout: its mean and max depth, read from its fields (as stats() gives them,
+        without the snapshot stats() takes)."""
+        from .render.cover import depth_readout
+        mean, top = depth_readout(self.sim.cover)
+        return f"cover: mean {100 * mean:.1f} cm  max {100 * top:.1f} cm"
 
     def _grid_line(self) -> str:
         """The grid's readout line: its cells, the last projection's divergence and iterations (read

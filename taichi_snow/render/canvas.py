@@ -31,7 +31,8 @@ from .. import runtime
 from ..runtime import fill
 from . import palette
 from .cover import FULL_DEPTH, cover_of, slabs, surfaces
-from .geometry import AIR_RADIUS, MoverSpheres, air_particles, air_ranges, building_boxes, frame_edges
+from .geometry import (AIR_RADIUS, MoverSpheres, air_particles, air_ranges, building_boxes, flake_scale,
+                       frame_edges)
 from .options import RenderOptions, check_size
 from .wind import LEVELS, capacity, default_slice_height, grid_wind, wind_slice
 
@@ -105,7 +106,10 @@ class CanvasRenderer:
         self._cover_key = None
         self.cover_step = COVER_STEP * min(self.cover.cell) if self.has_cover else 0.0
         with runtime.arena() as self._arena:
-            self.slab_top = runtime.field(float, max(1, len(self.cover_levels)))   # per surface, this frame
+            self.slab_level = runtime.field(float, max(1, len(self.cover_levels)))  # each surface's height
+            self.slab_top = runtime.field(float, max(1, len(self.cover_levels)))    # ... and its snow's top
+            if self.has_cover:
+                fill(self.slab_level, np.array(self.cover_levels))
             self.colour = runtime.vector(3, float, (H, W))      # opaque background
             self.depth = runtime.field(float, (H, W))           # view z of the opaque surface
             self.surface = runtime.field(ti.i32, (H, W))        # which surface the centre ray hit
@@ -128,6 +132,7 @@ class CanvasRenderer:
 
         self._background_key = None          # camera, buildings and spheres of the last background
         self.n_snow = int(sim.snow.count)
+        self.flake_scale = flake_scale(sim)
         self.snow_pos, self.snow_vel = sim.snow.pos, sim.snow.vel
         air = air_particles(sim)
         self.n_air = int(air.count) if air is not None else 0
@@ -365,18 +370,18 @@ class CanvasRenderer:
 
     @ti.func
     def _cover_hit(self, cam, d, t_max, boxes):
-        """The first point of cam + t d, t < t_max, inside the snow: each surface's slab (its level up
-        to its deepest column's top, `slab_top`) is marched in steps of COVER_STEP columns and the
-        crossing refined by bisection. Returns t (FAR: none), the depth there, the slab and the
-        normal (the height field's gradient over half a column either side)."""
-        cv = self.cover
+        """The first point of cam + t d, t < t_max, inside the snow: each surface's slab (its level
+        `slab_level` up to its deepest column's top, `slab_top`) is marched in steps of COVER_STEP
+        columns and the crossing refined by COVER_BISECT bisections (one loop: one copy of the code).
+        Returns t (FAR: none), the depth there, the slab and the normal (the height field's
+        gradient over half a column either side). The slabs of roofs only while boxes are drawn."""
         tc, depth, which, hit_level = FAR, 0.0, 0, 0.0
         n = ti.Vector([0.0, 1.0, 0.0])
         step = ti.static(self.cover_step)
-        for s in ti.static(range(len(self.cover_levels))):
-            level = ti.static(self.cover_levels[s])
+        for s in range(ti.static(len(self.cover_levels))):
+            level = self.slab_level[s]
             hi = self.slab_top[s]
-            if hi > level and (boxes != 0 or ti.static(s == 0 and self.cover_levels[0] <= self.cover.same)):
+            if hi > level and (boxes != 0 or level <= ti.static(self.cover.same)):
                 t0, t1 = NEAR, ti.min(t_max, tc)
                 if ti.abs(d[1]) > 1e-12:
                     ta, tb = (level - cam[1]) / d[1], (hi - cam[1]) / d[1]
@@ -391,36 +396,50 @@ class CanvasRenderer:
                         t1 = -1.0
                 if t0 <= t1:
                     reach = (t1 - t0) * ti.sqrt(d[0] * d[0] + d[2] * d[2])
-                    m = ti.min(ti.cast(ti.ceil(reach / step), ti.i32), MAX_COVER_STEPS)
-                    m = ti.max(m, 1)
-                    prev_t, prev_f = t0, 1.0
-                    for k in range(m + 1):
+                    m = ti.max(ti.min(ti.cast(ti.ceil(reach / step), ti.i32), MAX_COVER_STEPS), 1)
+                    found = False
+                    lo_t, hi_t = t0, t0
+                    halvings = 0
+                    for k in range(m + 1 + COVER_BISECT):
                         t = t0 + (t1 - t0) * (k / m)
-                        f, dep = self._cover_gap(cam + t * d, level)
-                        if f <= 0.0:
-                            lo_t, hi_t = prev_t, t
-                            if k > 0:
-                                for _ in range(COVER_BISECT):
-                                    mid = 0.5 * (lo_t + hi_t)
-                                    fm, _d = self._cover_gap(cam + mid * d, level)
-                                    if fm <= 0.0:
-                                        hi_t = mid
-                                    else:
-                                        lo_t = mid
-                            tc, which, hit_level = hi_t, s, level
-                            break
-                        prev_t, prev_f = t, f
+                        if found:
+                            t = 0.5 * (lo_t + hi_t)
+                        f, _ = self._cover_gap(cam + t * d, level)
+                        if not found:
+                            if f <= 0.0:
+                                found, hi_t = True, t
+                                if k == 0:
+                                    break
+                            else:
+                                lo_t = t
+                                if k == m:
+                                    break
+                        else:
+                            if f <= 0.0:
+                                hi_t = t
+                            else:
+                                lo_t = t
+                            halvings += 1
+                            if halvings == COVER_BISECT:
+                                break
+                    if found:
+                        tc, which, hit_level = hi_t, s, level
         if tc < FAR:
             p = cam + tc * d
             depth = ti.max(self._cover_depth(p[0], p[2], hit_level), 0.0)
             e = ti.static(0.5 * self.cover_step / COVER_STEP)
-            h = ti.Vector([0.0, 0.0, 0.0, 0.0])
-            for q in ti.static(range(4)):
-                ox = ti.static((e, -e, 0.0, 0.0)[q])
-                oz = ti.static((0.0, 0.0, e, -e)[q])
+            gx, gz = 0.0, 0.0
+            for q in range(4):                              # +x, -x, +z, -z
+                sgn = 1.0 - 2.0 * (q % 2)
+                ox = e * sgn if q < 2 else 0.0
+                oz = e * sgn if q >= 2 else 0.0
                 dq = self._cover_depth(p[0] + ox, p[2] + oz, hit_level)
-                h[q] = dq if dq >= 0.0 else depth
-            n = ti.Vector([-(h[0] - h[1]) / (2.0 * e), 1.0, -(h[2] - h[3]) / (2.0 * e)]).normalized()
+                v = dq if dq >= 0.0 else depth
+                if q < 2:
+                    gx += sgn * v
+                else:
+                    gz += sgn * v
+            n = ti.Vector([-gx / (2.0 * e), 1.0, -gz / (2.0 * e)]).normalized()
         return tc, depth, which, n
 
     @ti.func
@@ -801,7 +820,7 @@ class CanvasRenderer:
         if snow and look == 0:
             self._snow(*view, float(options.snow_size))
         elif snow:
-            self._flakes(*view, FLAKE_SOFT * float(options.snow_size), FLAKE_PEAK, EXPOSURE)
+            self._flakes(*view, FLAKE_SOFT * self.flake_scale * float(options.snow_size), FLAKE_PEAK, EXPOSURE)
         if vectors:
             self._vectors(*view, float(options.vector_scale))
         if wind:

@@ -11,6 +11,8 @@ AIR_RADIUS = 0.1            # an air particle is drawn as a ball of this many la
 MAX_PARTICLE_SPHERES = 8    # up to this many mover particles each get a sphere; more: one per mover
 GROUND_REACH = 64.0         # GGUI's ground plane reaches this many domain sides beyond the domain
 GRID_LIFT = 0.01            # GGUI's ground lines sit this many spacings above the plane (no z-fighting)
+FLAKE_SPACING = 1.3         # m: the snowfall look draws flakes at RenderOptions.snow_size where they are this far
+FLAKE_GROW = 2.5            # apart on average, larger where sparser (each stands for more snow), at most this much
 
 # (corner picks of min(0)/max(1) per axis) for each face, and its outward normal
 _BOX_FACES = [
@@ -19,6 +21,17 @@ _BOX_FACES = [
     ((0, 0, 0), (1, 0, 0), (1, 1, 0), (0, 1, 0)), ((0, 0, 1), (0, 1, 1), (1, 1, 1), (1, 0, 1)),
 ]
 _NORMALS = [(-1, 0, 0), (1, 0, 0), (0, -1, 0), (0, 1, 0), (0, 0, -1), (0, 0, 1)]
+
+
+def flake_scale(sim) -> float:
+    """The snowfall look's flake size factor: the flakes' mean spacing (the domain's volume per flake,
+    cube root) over FLAKE_SPACING, in [1, FLAKE_GROW]: a sparse simulated snowfall stands for a denser
+    real one, and its few flakes are drawn larger so that they show."""
+    n = int(sim.snow.count)
+    if n <= 0:
+        return 1.0
+    spacing = (float(np.prod(np.asarray(sim.scene.domain.size, float))) / n) ** (1.0 / 3.0)
+    return float(min(max(spacing / FLAKE_SPACING, 1.0), FLAKE_GROW))
 
 
 def building_boxes(scene):

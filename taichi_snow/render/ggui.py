@@ -21,7 +21,7 @@ from ..runtime import fill
 from . import palette
 from .cover import cover_colours, cover_mesh, cover_of
 from .geometry import (AIR_RADIUS, GROUND_REACH, MoverSpheres, air_particles, air_ranges, box_mesh, building_boxes,
-                       frame_edges, ground_grid, ground_mesh)
+                       flake_scale, frame_edges, ground_grid, ground_mesh)
 from .options import check_size
 from .wind import capacity, default_slice_height, grid_wind, level_colour, wind_slice
 
@@ -71,6 +71,7 @@ class GGUIDrawer:
         self.spacing = float(scene.domain.spacing)
         self.n_snow = int(sim.snow.count)
         self.cover = cover_of(sim)
+        self.flake_scale = flake_scale(sim)
         self._cover_for = None                     # the (cover, eye, look) the cover's mesh was made for
         self.air_particles = air_particles(sim)
         self.n_air = int(self.air_particles.count) if self.air_particles is not None else 0
@@ -222,7 +223,7 @@ class GGUIDrawer:
                 if hi > lo:
                     scene.particles(self.air, radius=r, color=colour, index_offset=lo, index_count=hi - lo)
         if self.n_snow and not classic:
-            r = float(options.snow_size) * self._radius_scale
+            r = float(options.snow_size) * self.flake_scale * self._radius_scale
             self.copy_flakes(ti.Vector(list(map(float, eye))), r, sides * float(np.sum(self.size)))
             scene.particles(self.flake_p, radius=r, per_vertex_color=self.flake_c, per_vertex_radius=self.flake_r,
                             index_count=FLAKE_LAYERS * self.n_snow)

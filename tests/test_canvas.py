@@ -463,3 +463,172 @@ def test_canvas_draws_a_real_grid_wind():
     v = snap["grid_vel"][:, ws["layer"]]                                   # the arrows are the snapshot's
     fastest = np.linalg.norm(v[~snap["grid_solid"][:, ws["layer"]]], axis=1).max()
     assert ws["max_speed"] == pytest.approx(fastest, rel=1e-9)
+
+
+# ---------------------------------------------------------------- the snow cover and the snowfall look
+COVERED = {"name": "covered", "air": {"model": "none"}, "domain": {"cells": [4, 3, 4], "spacing": 4.0},
+           "snow": {"count": 3}, "buildings": [{"box": {"min": [8, 0, 6], "max": [12, 4, 10]}}],
+           "cover": {"cell": 1.0}}
+DRIFT_TOP = 0.6                      # m: the drift's crest, at x = 5, z = 8 (windward of the block)
+ROOF = 0.25                          # m of snow on the block's roof
+THIN = 0.005                         # m on the strip x > 13
+
+
+def drift_depths(cover):
+    """A hand-made cover: a drift, snow on the roof, a thin strip, bare ground elsewhere."""
+    x = (np.arange(cover.shape[0]) + 0.5) * cover.cell[0]
+    z = (np.arange(cover.shape[1]) + 0.5) * cover.cell[1]
+    X, Z = np.meshgrid(x, z, indexing="ij")
+    depth = DRIFT_TOP * np.exp(-((X - 5.0) ** 2 / 2.0 + (Z - 8.0) ** 2 / 6.0))
+    depth[(X > 8) & (X < 12) & (Z > 6) & (Z < 10)] = ROOF
+    depth[X > 13] = THIN
+    return depth
+
+
+def lay(sim, depth):
+    c = sim.cover
+    c.top.from_numpy(np.round(np.asarray(depth) / c.dq).astype(np.int32))
+
+
+@pytest.fixture(scope="module")
+def covered():
+    scene = Scene.from_dict(COVERED)
+    sim = Simulation(scene)
+    camera = Camera.for_scene(scene)
+    lay(sim, drift_depths(sim.cover))
+    place(sim, [camera.position - camera.basis()[2] * (k + 1) for k in range(3)])   # the flakes behind the lens
+    return scene, sim, CanvasRenderer(sim, W, H), camera
+
+
+def brightness(img, camera, point):
+    row, col = pixel(camera, point)
+    return float(img[row, col].astype(float).mean())
+
+
+def test_cover_is_drawn_on_the_ground_and_the_roofs(covered):
+    """The drift's crest and the roof are white with the cover and not without; bare ground is the
+    same either way; the drift stands in front of the ground (its depth is nearer)."""
+    _, sim, canvas, camera = covered
+    on = canvas.render(camera)
+    depth_on = canvas.depth.to_numpy()
+    off = canvas.render(camera, RenderOptions(show_cover=False))
+    depth_off = canvas.depth.to_numpy()
+    crest, roof, bare = [5.0, DRIFT_TOP, 8.0], [10.0, 4.0 + ROOF, 8.0], [2.0, 0.0, 14.5]
+    for p in (crest, roof):
+        assert brightness(on, camera, p) > brightness(off, camera, p) + 50
+        row, col = pixel(camera, p)
+        assert on[row, col].min() > 170 and not brick(on[row, col])
+    row, col = pixel(camera, bare)
+    assert np.array_equal(on[row, col], off[row, col])
+    row, col = pixel(camera, crest)
+    assert depth_on[row, col] < depth_off[row, col] - 0.1
+    assert canvas.has_cover and len(canvas.cover_levels) == 2      # the ground and the roof
+
+
+def test_thin_cover_lets_the_ground_show_through(covered):
+    _, _, canvas, camera = covered
+    on = canvas.render(camera)
+    off = canvas.render(camera, RenderOptions(show_cover=False))
+    strip, crest = [14.5, 0.0, 4.0], [5.0, DRIFT_TOP, 8.0]
+    assert brightness(off, camera, strip) + 10 < brightness(on, camera, strip) < brightness(on, camera, crest) - 20
+
+
+def test_cover_is_redrawn_as_it_changes(covered):
+    """The cover is read every frame: a deeper drift draws another image, and the first cover again
+    the first image (the background is kept only while the cover is unchanged)."""
+    _, sim, canvas, camera = covered
+    first = canvas.render(camera)
+    depth = drift_depths(sim.cover)
+    try:
+        lay(sim, 2.0 * depth)
+        deeper = canvas.render(camera)
+        assert not np.array_equal(first, deeper)
+        row, col = pixel(camera, [5.0, 2.0 * DRIFT_TOP, 8.0])
+        assert deeper[row, col].min() > 170                        # the crest is higher on the screen
+    finally:
+        lay(sim, depth)
+    assert np.array_equal(canvas.render(camera), first)
+
+
+def test_scene_without_cover_ignores_the_cover_option(building):
+    _, _, canvas, camera = building
+    assert not canvas.has_cover
+    assert np.array_equal(canvas.render(camera), canvas.render(camera, RenderOptions(show_cover=False)))
+
+
+def test_soft_flakes_and_the_seed_dots(still):
+    """The snowfall look draws a flake as a soft blob (brightest at its centre, fading outward, no
+    pixel fully white); --vectors (show_vectors) draws the seed's hard white disc."""
+    scene, sim, canvas, camera = still
+    p = 0.5 * scene.domain.size
+    place(sim, [p, camera.position - camera.basis()[2]])
+    soft = canvas.render(camera, RenderOptions(snow_size=1.0)).astype(float).mean(-1)
+    hard = canvas.render(camera, RenderOptions(snow_size=1.0, show_vectors=True)).astype(float).mean(-1)
+    row, col = pixel(camera, p)
+    assert hard[row, col] > 240 and soft[row, col] < hard[row, col] - 10
+    line = soft[row, col - 8: col + 1][::-1]                        # from the centre leftward
+    assert line[0] > line[3] > line[6] and np.all(np.diff(line) <= 1.0)
+    ring = hard[row, col - 8: col + 1][::-1]
+    assert np.abs(np.diff(ring)).max() > 60                         # a hard edge
+
+
+def test_fast_flake_streaks_behind_it(still):
+    scene, sim, canvas, camera = still
+    p = 0.5 * scene.domain.size
+    right = camera.basis()[0]
+    place(sim, [p, camera.position - camera.basis()[2]], [150.0 * right, [0.0, 0.0, 0.0]])   # ~10 px in EXPOSURE
+    img = canvas.render(camera, RenderOptions(snow_size=0.5)).astype(float).mean(-1)
+    place(sim, [p, camera.position - camera.basis()[2]])
+    row, col = pixel(camera, p)
+    behind, ahead = img[row, col - 5], img[row, col + 5]           # moving right: the streak lies left
+    assert behind > ahead + 10
+
+
+def test_far_flakes_fade_into_the_haze(still):
+    scene, sim, canvas, camera = still
+    f = camera.basis()[2]
+    near, far = camera.position + 12.0 * f, camera.position + 90.0 * f + 2.0 * camera.basis()[0]
+    place(sim, [near, far])
+    img = canvas.render(camera, RenderOptions(snow_size=0.3)).astype(float).mean(-1)
+    bg = canvas.render(camera, RenderOptions(snow_size=0.0)).astype(float).mean(-1)
+    lift = [img[r, c] - bg[r, c] for r, c in (pixel(camera, near), pixel(camera, far))]
+    assert lift[0] > lift[1] + 20 and lift[1] >= 0
+
+
+THREADS_SCRIPT = """
+import sys, numpy as np
+from taichi_snow import runtime
+runtime.ensure("cpu", "f32", threads=int(sys.argv[1]))
+from taichi_snow import Scene, Simulation
+from taichi_snow.render import Camera, RenderOptions
+from taichi_snow.render.canvas import CanvasRenderer
+sys.path.insert(0, sys.argv[3])
+from test_canvas import COVERED, drift_depths, lay
+doc = dict(COVERED, snow={"count": 400})
+scene = Scene.from_dict(doc)
+sim = Simulation(scene)
+lay(sim, drift_depths(sim.cover))
+snap = sim.snapshot()
+rng = np.random.default_rng(5)
+snap["snow_pos"] = rng.uniform(0.0, 1.0, (400, 3)) * scene.domain.size
+snap["snow_vel"] = rng.normal(0.0, 4.0, (400, 3))
+sim.restore(snap)
+img = CanvasRenderer(sim, 160, 90).render(Camera.for_scene(scene), RenderOptions(snow_size=0.6))
+np.save(sys.argv[2], img)
+"""
+
+
+def test_cover_and_flakes_are_identical_on_any_thread_count(tmp_path):
+    """The cover (per pixel) and the soft flakes (integer atomic max) give the same bytes on 1 and
+    3 threads (two processes, run side by side)."""
+    import subprocess
+    import sys
+    outs = [tmp_path / f"t{n}.npy" for n in (1, 3)]
+    procs = [subprocess.Popen([sys.executable, "-c", THREADS_SCRIPT, str(n), str(o), str(ROOT / "tests")], cwd=ROOT,
+                              stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
+             for n, o in zip((1, 3), outs)]
+    for p in procs:
+        out, _ = p.communicate(timeout=600)
+        assert p.returncode == 0, out[-2000:]
+    a, b = (np.load(o) for o in outs)
+    assert a.std() > 10 and np.array_equal(a, b)

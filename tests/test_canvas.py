@@ -1,4 +1,5 @@
 """The offscreen canvas: it draws what is there, where the camera says, the same way every time."""
+import dataclasses
 import pathlib
 import tempfile
 
@@ -57,6 +58,11 @@ def white(img):
     return np.all(img > 220, axis=-1)
 
 
+def lifted(img, bare, by=30):
+    """Pixels brighter by `by` than in `bare` (the same frame without snow): the soft flakes."""
+    return img.astype(float).mean(-1) - bare.astype(float).mean(-1) > by
+
+
 def red(img):
     r, g, b = (img[..., k].astype(int) for k in range(3))
     return (r > 180) & (g < 80) & (b < 80)
@@ -92,7 +98,9 @@ def test_frame_shape_and_content(building):
     assert img.shape == (H, W, 3) and img.dtype == np.uint8
     assert img.std() > 20                              # not uniform
     assert img.mean() > 40                             # not black
-    assert white(img).sum() > 50                       # the snow shows
+    bare = canvas.render(camera, RenderOptions(snow_size=0.0))
+    assert lifted(img, bare).sum() > 50                # the snow shows (soft flakes) ...
+    assert white(canvas.render(camera, RenderOptions(show_vectors=True))).sum() > 50   # ... or the seed's dots
     top, bottom = img[:3].reshape(-1, 3).mean(0), img[-3:].reshape(-1, 3).mean(0)
     assert top[2] > top[0] + 10                        # row 0 is the top: blue-grey sky
     assert not np.allclose(top, bottom, atol=10)       # ground and sky differ
@@ -120,10 +128,14 @@ def test_flake_lands_on_its_projected_pixel(still):
     scene, sim, canvas, camera = still
     p = 0.5 * scene.domain.size
     place(sim, [p, camera.position - camera.basis()[2]])       # the second one behind the camera
-    img = canvas.render(camera, RenderOptions(snow_size=0.5))
+    img = canvas.render(camera, RenderOptions(snow_size=0.5, show_vectors=True))
     row, col = pixel(camera, p)
     assert white(img[row:row + 1, col:col + 1]).all()
     assert white(img).sum() < 40                       # one flake: a few pixels, not more
+    soft = canvas.render(camera, RenderOptions(snow_size=0.5)).astype(float).mean(-1)
+    soft -= canvas.render(camera, RenderOptions(snow_size=0.0)).astype(float).mean(-1)
+    peak = np.unravel_index(np.argmax(soft), soft.shape)
+    assert abs(peak[0] - row) <= 1 and abs(peak[1] - col) <= 1     # the soft flake is brightest there
 
 
 def test_rendering_is_deterministic(building):
@@ -167,8 +179,9 @@ def test_air_and_vectors_options(building):
     assert not np.array_equal(plain, vectors)
     longer = canvas.render(camera, RenderOptions(show_vectors=True, vector_scale=2.0))
     assert np.abs(longer.astype(int) - plain).sum() > np.abs(vectors.astype(int) - plain).sum()
+    bare = canvas.render(camera, RenderOptions(snow_size=0.0))
     big = canvas.render(camera, RenderOptions(snow_size=0.8))
-    assert white(big).sum() > white(plain).sum()
+    assert lifted(big, bare, 10).sum() > lifted(plain, bare, 10).sum()
 
 
 def test_mover_sphere_drawn(mover):
@@ -288,10 +301,14 @@ def test_save_full_size_frames(building, mover):
     for name, sim, scene, steps, opts in jobs:
         snap = sim.snapshot()
         sim.step(steps - sim.steps_done)
-        img = CanvasRenderer(sim).render(Camera.for_scene(scene), opts)
+        canvas = CanvasRenderer(sim)
+        img = canvas.render(Camera.for_scene(scene), opts)
+        snow = white(img) if opts.show_vectors else \
+            lifted(img, canvas.render(Camera.for_scene(scene), dataclasses.replace(opts, snow_size=0.0)))
+        canvas.close()
         sim.restore(snap)                              # the module's fixtures keep their state
         assert img.shape == (720, 1280, 3)
-        assert white(img).sum() > 500 and img.std() > 20
+        assert snow.sum() > 500 and img.std() > 20
         imageio.imwrite(OUT / f"canvas_{name}.png", img)
 
 

@@ -264,3 +264,30 @@ def test_air_switch_rebuilds_the_scene_and_resets_keep_it(tmp_path):
         assert state.sim.stats()["finite"]
     finally:
         state.close()
+
+
+def test_panel_shows_the_cover_and_its_toggle(tmp_path):
+    """A scene with a cover: its mean and max depth (as stats() gives them) and a toggle; a scene
+    without one: a line saying so."""
+    base = {"domain": {"cells": [4, 3, 4], "spacing": 2.0}, "snow": {"count": 20, "reaction": 0.0},
+            "air": {"model": "none"}}
+    (tmp_path / "a_cover.yaml").write_text(yaml.safe_dump({**base, "name": "cover", "cover": {"cell": 1.0}}))
+    (tmp_path / "b_bare.yaml").write_text(yaml.safe_dump({**base, "name": "bare"}))
+    state = DemoState(tmp_path / "a_cover.yaml", clock=FakeClock())
+    try:
+        c = state.sim.cover
+        depth = np.zeros(c.shape)
+        depth[1:3, 2:5] = 0.12
+        c.top.from_numpy(np.round(depth / c.dq).astype(np.int32))
+        rows = state.panel_rows()
+        st = state.sim.stats()
+        line = f"cover: mean {100 * st['cover_mean_depth_m']:.1f} cm  max {100 * st['cover_max_depth_m']:.1f} cm"
+        assert line in labels(rows, "text") and st["cover_max_depth_m"] == pytest.approx(0.12, rel=1e-3)
+        toggle = next(r for r in rows if r[0] == "checkbox" and r[1] == "snow cover")
+        assert toggle[2] == "show_cover" and state.options.show_cover
+        state.key("2")
+        rows = state.panel_rows()
+        assert "snow cover: off in this scene (no cover: section)" in labels(rows, "text")
+        assert not any(t.startswith("cover:") for t in labels(rows, "text"))
+    finally:
+        state.close()

@@ -148,6 +148,46 @@ def test_ggui_draws_the_grid_wind_where_the_canvas_does():
         assert abs(np.nonzero(lit)[axis].mean() - np.nonzero(ref_lit)[axis].mean()) < 6
 
 
+def test_ggui_draws_the_cover_and_both_snow_looks():
+    """The hand-made cover of test_canvas: the drift's crest and the roof white with the cover and
+    not without, bare ground alike; the seed's look (show_vectors) draws a moving flake's vector in
+    dark blue, the snowfall look draws none but the flake, soft, where it is."""
+    require_vulkan()
+    from taichi_snow.render.ggui import HeadlessGGUI
+    from test_canvas import COVERED, DRIFT_TOP, ROOF, drift_depths, lay
+    scene = Scene.from_dict(COVERED)
+    cam = Camera.for_scene(scene)
+    r = HeadlessGGUI(320, 180)
+    with Simulation(scene) as sim:
+        try:
+            lay(sim, drift_depths(sim.cover))
+            snap = sim.snapshot()
+            behind = cam.position - cam.basis()[2]
+            snap["snow_pos"] = np.array([behind, behind, behind])
+            snap["snow_vel"] = np.zeros((3, 3))
+            sim.restore(snap)
+            on = r.render(sim, cam, RenderOptions())
+            off = r.render(sim, cam, RenderOptions(show_cover=False))
+            flake = np.array([4.0, 8.0, 12.0])
+            snap["snow_pos"] = np.array([flake, behind, behind])
+            snap["snow_vel"] = np.array([[0.0, -8.0, 0.0], [0.0] * 3, [0.0] * 3])
+            sim.restore(snap)
+            soft = r.render(sim, cam, RenderOptions(snow_size=0.3))
+            seed = r.render(sim, cam, RenderOptions(snow_size=0.3, show_vectors=True, vector_scale=1.0))
+        finally:
+            r.close()
+
+    def at(img, p):
+        x, y, _ = cam.project(np.asarray([p], float), 320, 180)
+        return img[int(y[0]), int(x[0])].astype(float)
+    for p in ([5.0, DRIFT_TOP, 8.0], [10.0, 4.0 + ROOF, 8.0]):
+        assert at(on, p).mean() > at(off, p).mean() + 40 and at(on, p).min() > 150
+    assert np.abs(at(on, [2.0, 0.0, 14.5]) - at(off, [2.0, 0.0, 14.5])).max() <= 3
+    blue = lambda img: (img[..., 2].astype(int) > img[..., 0].astype(int) + 40) & (img[..., 0] < 90)
+    assert blue(seed).sum() > blue(on).sum() + 3 and blue(soft).sum() <= blue(on).sum()
+    assert at(soft, flake).mean() > at(on, flake).mean() + 20
+
+
 @pytest.fixture(scope="module")
 def xvfb():
     require(shutil.which("Xvfb") is not None, "Xvfb (apt-get install xvfb)")

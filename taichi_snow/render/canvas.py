@@ -7,16 +7,27 @@ One frame, composed in this order (all in kernels; Python only picks which kerne
    ray's elevation), ``_ground`` (the plane y = 0: a subtle grid every lattice spacing over the
    domain footprint, a darker plane beyond, fading into the horizon), ``_box`` (the buildings, slab
    method, Lambert shading with a fixed sun plus ambient) and ``_sphere`` (the movers, analytic, with
-   a highlight), with the buildings' and movers' shadows on everything. It writes the opaque colour,
-   the depth (view z: the distance along the camera's forward axis) and the surface id.
+   a highlight), with the buildings' and movers' shadows on everything. In a scene with a snow
+   cover (render/cover.py), ``_cover_hit`` then marches the ray through the thin slab above each
+   surface level (the ground, each roof height; as thick as that level's deepest column) up to the
+   surface hit, finds where it enters the height field (the bilinear blend of the column centres on
+   that surface only) and shades the snow by the field's gradient, with shadows, over the surface's
+   colour by the cover's opacity. It writes the opaque colour, the depth (view z: the distance along
+   the camera's forward axis) and the surface id.
    ``_antialias`` then shades the pixels on an edge between surfaces with 4 rays.
 2. Overlays rasterised per element, never per pixel over particles: the domain's 12 edges, air
-   particles (red free, purple fixed: ``geometry.air_ranges``), snow discs, velocity vectors and, on
+   particles (red free, purple fixed: ``geometry.air_ranges``), the snow (the snowfall look: soft
+   blobs with a streak along the velocity, fading with the haze, ``_flake``; the seed's look,
+   ``show_vectors``: hard discs, ``_disc``, and the velocity vectors) and, on
    grid air, the wind's arrows on a slice (``wind.wind_slice``, coloured by speed). Each writes
    *coverage* into its own integer layer with ``atomic_max``; max is order independent, so a
    multi-threaded run gives bit-identical images.
 3. ``_composite``: the layers are blended over the opaque colour in a fixed order and converted to
    uint8, row 0 at the top.
+
+The two looks also differ in the fog: the seed's light fog (palette.FOG_SIDES) or the snowfall's haze
+(palette.HAZE_SIDES); the background is kept between frames while the camera, the buildings, the
+spheres, the look and the cover are unchanged (so a growing cover redraws it every frame).
 
 What is drawn (boxes, frame, mover spheres, which air) comes from ``geometry`` and the colours from
 ``palette``, which the GGUI renderer shares. The buffers live in one SNode tree that ``close()`` frees.

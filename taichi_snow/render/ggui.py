@@ -3,7 +3,9 @@
 What is drawn comes from `geometry` and the colours from `palette`: the ground (the domain's
 footprint with its grid every spacing, a darker plane around it), the domain frame, the building
 boxes, the mover spheres (same list and radii as the canvas), free air red and fixed air purple
-(AIR_RADIUS spacings, the same ranges), snow (RenderOptions.snow_size), velocity vectors and, on grid
+(AIR_RADIUS spacings, the same ranges), snow (RenderOptions.snow_size: soft layered flakes with a tail,
+faded toward the sky far away, or with show_vectors the seed's balls and velocity vectors), the snow
+cover (render/cover.py's mesh, rebuilt as it changes; it hides the ground's grid) and, on grid
 air, the wind's arrows on a slice (wind.wind_slice, the same segments and colours). The
 light is the canvas's: ambient AMBIENT and a far point light along SUN of strength 1 - AMBIENT.
 GGUI has no sky gradient, fog or shadows: the sky is one colour, SKY_FLAT. GGUI 1.7.4 draws a

@@ -76,6 +76,7 @@ SPECULAR, SPECULAR_POWER = 0.45, 40     # the movers' highlight
 SHADOW_BIAS = 1e-3              # shadow rays start this far (relative) off the surface
 COVER_STEP = 0.35               # the cover's slabs are marched in steps of this many columns ...
 MAX_COVER_STEPS = 96            # ... at most this many per slab and ray,
+COVER_REDRAW = 1e-3             # m: the background is redrawn once a column's depth has changed this much
 COVER_BISECT = 6                # and the crossing refined by this many bisections
 # the snowfall look's flakes (not --vectors): a soft blob (1 - s^2)^2 of FLAKE_SOFT x the flake's
 # projected radius, at least FLAKE_MIN_PX (a smaller flake is as much fainter as its area is
@@ -115,6 +116,8 @@ class CanvasRenderer:
         self.has_cover = self.cover is not None
         self.cover_levels = surfaces(self.cover.base.to_numpy(), self.cover.same) if self.has_cover else []
         self._cover_key = None
+        self._slab_filled = None
+        self._cover_base = self.cover.base.to_numpy() if self.has_cover else None
         self.cover_step = COVER_STEP * min(self.cover.cell) if self.has_cover else 0.0
         with runtime.arena() as self._arena:
             self.slab_level = runtime.field(float, max(1, len(self.cover_levels)))  # each surface's height
@@ -781,12 +784,17 @@ class CanvasRenderer:
         return n
 
     def _cover_frame(self):
-        """This frame's cover into slab_top; returns a key that changes when the cover does."""
+        """This frame's cover into slab_top; returns a key that changes when the cover has changed
+        by COVER_REDRAW somewhere since the background was last drawn (a cover growing a little each
+        step would otherwise redraw the whole background every frame, ~2/3 of a frame's time)."""
         top = self.cover.top.to_numpy()
-        if self._cover_key is None or not np.array_equal(top, self._cover_key[1]):
-            base = self.cover.base.to_numpy()
-            fill(self.slab_top, slabs(self.cover_levels, base, top * self.cover.dq, self.cover.same))
-            self._cover_key = (self._cover_key[0] + 1 if self._cover_key else 0, top)
+        slab = slabs(self.cover_levels, self._cover_base, top * self.cover.dq, self.cover.same)
+        if self._slab_filled is None or not np.array_equal(slab, self._slab_filled):
+            fill(self.slab_top, slab)          # current for any redraw (a moved camera redraws too)
+            self._slab_filled = slab
+        if self._cover_key is None or np.abs(top.astype(np.int64) - self._cover_key[1]).max() * self.cover.dq \
+                >= COVER_REDRAW:
+            self._cover_key = (self._cover_key[0] + 1 if self._cover_key else 0, top.astype(np.int64))
         return self._cover_key[0]
 
     def render(self, camera, options: RenderOptions = None) -> np.ndarray:

@@ -76,7 +76,7 @@ SPECULAR, SPECULAR_POWER = 0.45, 40     # the movers' highlight
 SHADOW_BIAS = 1e-3              # shadow rays start this far (relative) off the surface
 COVER_STEP = 0.35               # the cover's slabs are marched in steps of this many columns ...
 MAX_COVER_STEPS = 96            # ... at most this many per slab and ray,
-COVER_REDRAW = 1e-3             # m: the background is redrawn once a column's depth has changed this much
+COVER_REDRAW = 2e-3             # m: the background is redrawn once a column's depth has changed this much
 COVER_BISECT = 6                # and the crossing refined by this many bisections
 # the snowfall look's flakes (not --vectors): a soft blob (1 - s^2)^2 of FLAKE_SOFT x the flake's
 # projected radius, at least FLAKE_MIN_PX (a smaller flake is as much fainter as its area is

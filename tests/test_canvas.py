@@ -13,6 +13,8 @@ from taichi_snow.render import palette
 from taichi_snow.render.canvas import CanvasRenderer
 
 W, H = 320, 180
+KEEP_TAICHI = True     # the module-scoped fixtures hold Simulations: no fresh runtime per test (conftest)
+pytestmark = pytest.mark.xdist_group("canvas")   # ... and one worker builds them, once (--dist loadgroup)
 OUT = pathlib.Path(tempfile.gettempdir())
 
 

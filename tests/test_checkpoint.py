@@ -46,12 +46,17 @@ def live_changes(sim):       # what sliders do, before the save
 """
 
 SAVE = COMMON + r"""
+import taichi as ti
+from taichi_snow import runtime
 scene = Scene.from_dict(json.loads(sys.argv[1]))
 out = {}
 with Simulation(scene) as sim:                   # 200 steps straight
     live_changes(sim)
     sim.step(100)
     out["straight"] = digest(sim)
+ti.reset()                 # a fresh runtime: the same ids, so the same kernels, loaded from the offline cache
+runtime._current = None
+runtime.ensure("cpu", "f32")
 with Simulation(scene) as sim:                   # 100 steps, a save, and on in the same process
     live_changes(sim)
     out["at_save"] = digest(sim)

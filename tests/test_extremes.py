@@ -12,6 +12,7 @@ import pytest
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
+from conftest import fresh_taichi
 from taichi_snow import Scene, SceneError, Simulation
 from taichi_snow.snow import GRAVITY, still_air_sigma
 from taichi_snow.watchdog import SPEED_FLOOR, SimulationDiverged, speed_bound
@@ -66,6 +67,7 @@ def run_case(spec, steps, special, integrator):
     d = copy.deepcopy(spec)
     d.setdefault("time", {})["integrator"] = integrator
     sc = Scene.from_dict(d)
+    fresh_taichi()     # each fuzzed example too: same kernels as the last one unless the scene's shape differs
     sim = Simulation(sc)
     before = sim.snapshot()
     if special == "coincide":

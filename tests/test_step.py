@@ -8,7 +8,7 @@ import sys
 import numpy as np
 import pytest
 
-from conftest import ROOT
+from conftest import ROOT, fresh_taichi
 from taichi_snow import Scene, Simulation, config
 from taichi_snow.snow import SORT_EVERY, still_air_sigma
 
@@ -37,6 +37,7 @@ def test_profiled_run_equals_fused_run_bit_for_bit(integrator):
     scene = Scene.from_dict(EVERYTHING).replace(**{"time.integrator": integrator})
     out = []
     for profiled in (False, True):
+        fresh_taichi()       # the kernels both paths share (sort, watchdog, readouts) compile once
         with Simulation(scene) as sim:
             names = [p.name for p in sim.phases]
             assert names == ["forcing", "movers", "bin r*", "repulsion", "correct", "bin r", "snow", "reaction",
@@ -55,6 +56,7 @@ def test_same_scene_twice_gives_the_same_bytes_and_another_seed_does_not():
     scene = Scene.from_dict(EVERYTHING).replace(**{"time.integrator": "stable"})
     runs = []
     for seed in (11, 11, 12):
+        fresh_taichi()       # the same ids each time: the second and third runs load the first's kernels
         with Simulation(scene, seed=seed) as sim:
             sim.step(24)
             runs.append(digest(sim.snapshot()))
@@ -145,6 +147,7 @@ def test_grid_profiled_run_equals_fused_run_bit_for_bit(integrator):
     scene = Scene.from_dict(GRID_EVERYTHING).replace(**{"time.integrator": integrator})
     out = []
     for profiled in (False, True):
+        fresh_taichi()       # the pressure solve's kernels (a host phase on both paths) compile once
         with Simulation(scene) as sim:
             assert any(p.host for p in sim.phases) and not any(p.name.startswith("bin") for p in sim.phases)
             assert all(p.equations for p in sim.phases)

@@ -10,6 +10,9 @@ from taichi_snow.cover import budget
 from taichi_snow.scene import Scene, SceneError
 from taichi_snow.simulation import Simulation
 
+KEEP_TAICHI = True     # module-scoped fixtures hold Simulations: no fresh runtime per test (conftest)
+pytestmark = pytest.mark.xdist_group("cover")   # ... and one worker builds them, once (--dist loadgroup)
+
 SCENES = pathlib.Path(__file__).resolve().parents[1] / "taichi_snow" / "scenes"
 SIZE = 52.0
 ROOF = {"min": [8, 0, 8], "max": [20, 12, 20]}          # a block standing on the ground

@@ -10,6 +10,9 @@ from taichi_snow.cover import erosion as ero
 from taichi_snow.scene import Scene
 from taichi_snow.simulation import Simulation
 
+KEEP_TAICHI = True     # module-scoped fixtures hold Simulations: no fresh runtime per test (conftest)
+pytestmark = pytest.mark.xdist_group("cover_erosion")   # ... and one worker builds them, once (--dist loadgroup)
+
 WIND = 8.0          # m/s, above the threshold
 THRESHOLD = 5.0
 

@@ -14,6 +14,9 @@ from conftest import ROOT
 from taichi_snow import Scene, Simulation
 from taichi_snow.render import VIDEO_EXTS, Camera, RenderOptions, palette, render_run, video_writer, vulkan_available
 
+KEEP_TAICHI = True     # module-scoped fixtures hold Simulations: no fresh runtime per test (conftest)
+pytestmark = pytest.mark.xdist_group("render")   # ... and one worker builds them, once (--dist loadgroup)
+
 IN_CI = os.environ.get("CI") == "true"
 
 

@@ -35,7 +35,6 @@ from ..lattice import FREE
 from ..rng import uniform
 from ..runtime import fill
 from ..weights import w2
-from .surface import COLUMN_NS
 
 KAPPA = 0.41        # von Karman
 Z0 = 1e-4           # m: the aerodynamic roughness of a snow surface

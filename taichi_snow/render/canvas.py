@@ -516,6 +516,15 @@ class CanvasRenderer:
                 ti.atomic_max(self.cov[layer, y, x], q)
 
     @ti.func
+    def _visible(self, in_front, z, ii, jj):
+        """Whether an element at view depth z shows at pixel (ii, jj): in front of the whole area's
+        tiles (in_front), or else in front of that pixel's depth."""
+        visible = in_front
+        if not in_front:
+            visible = z < self.depth[ii, jj]
+        return visible
+
+    @ti.func
     def _disc(self, layer, p, radius, cam, right, up, fwd, focal, cull: ti.template()):
         """Splat a soft disc of `radius` metres at world point p, depth tested against the background.
 
@@ -553,10 +562,7 @@ class CanvasRenderer:
                     for ii in range(i0, i1 + 1):
                         dy = ii + 0.5 - y
                         for jj in range(j0, j1 + 1):
-                            visible = in_front
-                            if not in_front:
-                                visible = z < self.depth[ii, jj]
-                            if visible:
+                            if self._visible(in_front, z, ii, jj):
                                 dx = jj + 0.5 - x
                                 c = ti.min(ti.max((r - ti.sqrt(dx * dx + dy * dy)) * inv_soft + 0.5, 0.0), 1.0)
                                 q = ti.cast(c * FULL + 0.5, ti.i32)
@@ -708,10 +714,7 @@ class CanvasRenderer:
                 for ii in range(i0, i1 + 1):
                     py = ii + 0.5 - y
                     for jj in range(j0, j1 + 1):
-                        visible = in_front
-                        if not in_front:
-                            visible = z < self.depth[ii, jj]
-                        if visible:
+                        if self._visible(in_front, z, ii, jj):
                             px = jj + 0.5 - x
                             u = 0.0
                             if L > 1e-6:

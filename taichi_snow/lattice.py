@@ -8,10 +8,11 @@ from dataclasses import dataclass
 
 import numpy as np
 
-FREE, LAYER, BUILDING, MOVER, WALL = 0, 1, 2, 3, 4
+FREE, LAYER, BUILDING, MOVER, WALL, SOLID = 0, 1, 2, 3, 4, 5   # SOLID: a mesh building's (geometry/)
 CLEARANCE = 0.25   # spacings: lattice air this close to a building or a mover particle is dropped
 RESAMPLES = 20     # tries to move a flake that would start inside a building out of it
-PUBLIC_KIND = np.array([0, 1, 2, 3, 1], dtype=np.int32)  # walls are reported as fixed (1)
+PUBLIC_KIND = np.array([0, 1, 2, 3, 1, 2], dtype=np.int32)  # walls are reported as fixed (1), meshes as buildings
+SORT_KIND = np.array([0, 1, 2, 3, 1, 2])   # the order of the kinds in memory: walls with the layers, meshes with the boxes
 
 
 @dataclass
@@ -98,7 +99,8 @@ def periodic_axes(scene):
     return (p, False, p)
 
 
-def build(scene) -> Layout:
+def build(scene, solids=None) -> Layout:
+    """The particles of a scene; `solids` (geometry/solids.py) for its mesh buildings and terrain."""
     d = scene.domain
     size, s = d.size.astype(np.float64), float(d.spacing)
     per = periodic_axes(scene)
@@ -127,6 +129,8 @@ def build(scene) -> Layout:
             bp = np.unique(np.round(np.concatenate(blocks), 9), axis=0)
             pos = np.concatenate([pos, bp])
             kind = np.concatenate([kind, np.full(len(bp), BUILDING, np.int32)])
+        if solids is not None:
+            pos, kind = _solid_particles(pos, kind, solids)
 
     mover_id = np.full(len(pos), -1, np.int32)
     mover_off = np.zeros((len(pos), 3))
@@ -153,7 +157,7 @@ def build(scene) -> Layout:
         mover_id = np.concatenate([mover_id, np.concatenate(mi)])
         mover_off = np.concatenate([mover_off, np.concatenate(mo)])
 
-    order = np.argsort(np.where(kind == WALL, LAYER, kind), kind="stable")
+    order = np.argsort(SORT_KIND[kind], kind="stable")
     pos, kind, mover_id, mover_off = pos[order], kind[order], mover_id[order], mover_off[order]
 
     mask = np.zeros(len(pos), np.uint32)
@@ -163,10 +167,31 @@ def build(scene) -> Layout:
             chosen = rng.permutation(free)[: int(round(w.fraction * len(free)))]
             mask[chosen] |= np.uint32(1 << w_index)
 
-    return Layout(pos, kind, mover_id, mover_off, mask, initial_snow(scene, rng))
+    return Layout(pos, kind, mover_id, mover_off, mask, initial_snow(scene, rng, solids))
 
 
-def initial_snow(scene, rng) -> np.ndarray:
+def _solid_particles(pos, kind, solids):
+    """Lattice air inside a mesh building becomes that building's fixed particles (SOLID; a mesh
+    holding no lattice point gets one at its centre of volume), and air under the terrain becomes
+    part of the ground (LAYER)."""
+    free = kind == FREE
+    inside = free & (solids.distance(pos) < 0.0)
+    kind = kind.copy()
+    kind[inside] = SOLID
+    extra = []
+    for _, m in solids.placed:   # a mesh too small to hold a lattice point: one at its centre
+        lo, hi = m.bounds
+        if not np.any(inside & np.all((pos >= lo) & (pos <= hi), axis=1)):
+            extra.append(np.asarray(m.center_mass, float))
+    if extra:
+        pos = np.concatenate([pos, np.asarray(extra)])
+        kind = np.concatenate([kind, np.full(len(extra), SOLID, np.int32)])
+    if solids.heights is not None:
+        kind[(kind == FREE) & (pos[:, 1] < solids.ground(pos[:, 0], pos[:, 2]))] = LAYER
+    return pos, kind
+
+
+def initial_snow(scene, rng, solids=None) -> np.ndarray:
     sp = scene.snow.spawn
     lo, hi = sp.min.astype(float).copy(), sp.max.astype(float).copy()
     if scene.snow.initial == "column":
@@ -175,8 +200,10 @@ def initial_snow(scene, rng) -> np.ndarray:
     pts = lo + rng.random((n, 3)) * (hi - lo)
     for _ in range(RESAMPLES):  # resample flakes that would start inside a building
         bad = np.zeros(n, bool)
-        for b in scene.buildings:
-            bad |= _inside(pts, b.box.min, b.box.max)
+        for lo_b, hi_b in scene.boxes():
+            bad |= _inside(pts, lo_b, hi_b)
+        if solids is not None:
+            bad |= solids.solid(pts)
         if not bad.any():
             break
         pts[bad] = lo + rng.random((int(bad.sum()), 3)) * (hi - lo)

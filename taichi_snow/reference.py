@@ -121,8 +121,8 @@ def paper_step(scene, layout, state, t):
         hit[si[solid]] = True
         su = su + dt * (-b * (su * sw[:, None] - swu) + g)
         sp = sp + su * dt
-        for bld in scene.buildings:
-            hit |= np.all((sp >= bld.box.min) & (sp <= bld.box.max), axis=1)
+        for lo, hi in scene.boxes():
+            hit |= np.all((sp >= lo) & (sp <= hi), axis=1)
         for a in range(3):
             if per[a]:
                 sp[:, a] -= size[a] * np.floor(sp[:, a] / size[a])

@@ -89,7 +89,8 @@ class Simulation:
             if cfg.grid:
                 from .grid.air import GridAir
                 self.grid = GridAir(scene, cfg, self.wind)
-            first_mover = int(np.searchsorted(self.layout.air_kind, lattice.MOVER)) if cfg.has_air else 0
+            movers = np.flatnonzero(self.layout.air_kind == lattice.MOVER)
+            first_mover = int(movers[0]) if len(movers) else len(self.layout.air_kind)
             self.movers = (Movers(scene.movers, self.layout, first_mover, size, cfg.periodic,
                                   self.air.pos, self.air.vel) if cfg.has_movers and cfg.has_air else None)
             self.cover = self.erosion = None   # the snow cover (scene section cover:) and its erosion

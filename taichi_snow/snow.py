@@ -66,7 +66,7 @@ class Snow:
         self.query = max(self.re, self.cd)
         self.sigma = still_air_sigma(scene)
         self.jitter = float(scene.air.jitter)
-        self.boxes = [(b.box.min, b.box.max) for b in scene.buildings]
+        self.boxes = scene.boxes()
         self.collides = cfg.collides
         self.cover = cover                              # the snow cover (cover/surface.py), or None
         self.covers = cover is not None                 # then the cover, not the air, meets the boxes

@@ -12,7 +12,7 @@ from conftest import ROOT
 from test_cli import cli as run_cli
 
 SEED_SCENES = ["building", "calm", "global_wind", "local_wind", "mover", "sealed"]   # the thesis's six
-SHIPPED = sorted(SEED_SCENES + ["drift", "roof_step"])                                # and the cover's two
+SHIPPED = sorted(SEED_SCENES + ["drift", "roof_step", "village"])                     # the cover's two, the meshes' one
 
 
 def test_scenes_lists_every_shipped_scene_with_its_description(tmp_path):

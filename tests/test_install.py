@@ -49,7 +49,7 @@ def test_wheel_installs_into_a_fresh_venv_and_runs_shipped_scenes_by_name(tmp_pa
 
     listed = run([exe, "scenes"], work, env).stdout
     assert [line.split()[0] for line in listed.splitlines()] == [
-        "building", "calm", "drift", "global_wind", "local_wind", "mover", "roof_step", "sealed"]
+        "building", "calm", "drift", "global_wind", "local_wind", "mover", "roof_step", "sealed", "village"]
     assert "calm" in run([exe, "check", "calm"], work, env).stdout
     sim = json.loads(run([exe, "simulate", "calm", "--steps", 10, "--json"], work, env).stdout)
     assert sim["scene"] == "calm" and sim["steps"] == 10 and sim["finite"]

@@ -94,7 +94,8 @@ def test_every_section_and_key_is_accepted():
     text = README.read_text(encoding="utf-8")
     example = re.search(r"## A complete example\n\n```yaml\n(.*?)```", text, re.S).group(1)
     data = yaml.safe_load(example)
-    assert set(data) == set(schema.allowed("")) - {"quality"}  # the example shows every section
+    # the example shows every section but terrain (which needs a file beside the scene)
+    assert set(data) == set(schema.allowed("")) - {"quality", "terrain"}
     assert Scene.from_dict(data).to_dict()["watchdog"] == {"max_speed": 60.0}
 
 

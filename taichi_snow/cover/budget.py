@@ -93,10 +93,11 @@ def mean_surface(base, cell, lo, hi) -> float:
     return float(sel.mean()) if sel.size else 0.0
 
 
-def plan(cover, snow, size, spacing, spawn_lo, spawn_hi, boxes=()):
+def plan(cover, snow, size, spacing, spawn_lo, spawn_hi, boxes=(), ground=None):
     """The Budget of a scene, or (key, reason) where the scene's numbers leave no sensible one.
     `cover` and `snow` are the validated sections (mappings of key -> value), `boxes` the
-    buildings as (min, max) pairs."""
+    buildings as (min, max) pairs; `ground` the columns' base heights without the boxes (the
+    terrain and the mesh roofs; None: flat ground)."""
     shape, cell = columns(size, cover["cell"])
     if shape[0] * shape[1] > MAX_COLUMNS:
         return "cover.cell", (f"{cover['cell']:g} m makes {shape[0]} x {shape[1]} columns, more than "
@@ -104,6 +105,13 @@ def plan(cover, snow, size, spacing, spawn_lo, spawn_hi, boxes=()):
     if snow["count"] <= 0:
         return "cover", "a cover needs snow: snow.count is 0"
     base, _ = roofs(boxes, shape, cell)
+    if ground is not None:
+        if ground.shape != base.shape:   # a terrain's own grid: its heights at the columns' centres
+            from ..geometry.terrain import height_at
+            cx, cz = np.meshgrid((np.arange(shape[0]) + 0.5) * cell[0], (np.arange(shape[1]) + 0.5) * cell[1],
+                                 indexing="ij")
+            ground = height_at(ground, size, cx, cz)
+        base = np.maximum(base, ground)
     fall = 0.5 * (float(spawn_lo[1]) + float(spawn_hi[1])) - mean_surface(base, cell, spawn_lo, spawn_hi)
     if fall <= 0.0:
         return "snow.spawn", ("the spawn box lies no higher than the surfaces under it: the snow would have "
@@ -127,14 +135,13 @@ def plan(cover, snow, size, spacing, spawn_lo, spawn_hi, boxes=()):
     return Budget(shape, cell, volume, q, rate, v)
 
 
-def plan_for(scene) -> Budget:
+def plan_for(scene, ground=None) -> Budget:
     """The Budget of a validated Scene (validation has already turned away scenes without one)."""
     d = scene.domain
     snow = {"count": scene.snow.count, "fall_speed": scene.snow.fall_speed, "drag": scene.snow.drag,
             "reach": scene.snow.reach}
     cover = {"cell": scene.cover.cell, "rate": scene.cover.rate, "accelerate": scene.cover.accelerate}
-    boxes = [(b.box.min, b.box.max) for b in scene.buildings]
-    out = plan(cover, snow, d.size, d.spacing, scene.snow.spawn.min, scene.snow.spawn.max, boxes)
+    out = plan(cover, snow, d.size, d.spacing, scene.snow.spawn.min, scene.snow.spawn.max, scene.boxes(), ground)
     if not isinstance(out, Budget):
         raise ValueError(f"{scene.source}: {out[0]}: {out[1]}")
     return out

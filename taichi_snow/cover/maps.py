@@ -47,8 +47,7 @@ def plot_depth(path, snap, scene, open_columns) -> Path:
     fig, ax = plt.subplots(figsize=(6.4, 5.4), dpi=120)
     im = ax.imshow(ratio.T, origin="lower", extent=(0, size[0], 0, size[2]), cmap="viridis",
                    vmin=0.0, vmax=max(2.0, float(np.percentile(ratio, 99))), interpolation="nearest")
-    for b in scene.buildings:
-        lo, hi = b.box.min, b.box.max
+    for lo, hi in scene.boxes():
         ax.add_patch(Rectangle((lo[0], lo[2]), hi[0] - lo[0], hi[2] - lo[2], fill=False, ec="white", lw=1.5))
     fig.colorbar(im, ax=ax, label="h / h0 (snow depth over the open-ground mean)")
     ax.set_xlabel("x (m)")

@@ -50,7 +50,7 @@ class Cover:
         self.cell = tuple(budget.cell)
         self.size = tuple(float(s) for s in scene.domain.size)
         self.periodic = tuple(bool(p) for p in periodic)
-        self.boxes = [(tuple(map(float, b.box.min)), tuple(map(float, b.box.max))) for b in scene.buildings]
+        self.boxes = [(tuple(map(float, lo)), tuple(map(float, hi))) for lo, hi in scene.boxes()]
         base, self.ranges = roofs(self.boxes, self.shape, self.cell)
         self.roofed = bool(np.any(base > 0.0))      # any roof: the ground under roofs has its own layer
         self.open = base <= 0.0                     # columns with nothing built above (NumPy, for stats)

@@ -56,7 +56,7 @@ class GridAir:
         self.shape = grid_shape(scene)
         self.size = tuple(float(s) for s in scene.domain.size)
         self.periodic = tuple(bool(p) for p in cfg.periodic)
-        self.boxes = [(tuple(map(float, b.box.min)), tuple(map(float, b.box.max))) for b in scene.buildings]
+        self.boxes = [(tuple(map(float, lo)), tuple(map(float, hi))) for lo, hi in scene.boxes()]
         self.n_movers = len(scene.movers)
         self.fluid = Fluid(self.shape, self.size, self.periodic, viscosity=float(air.kinematic_viscosity),
                            advection=air.advection, tolerance=float(air.tolerance),

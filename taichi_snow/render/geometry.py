@@ -36,7 +36,7 @@ def flake_scale(sim) -> float:
 
 def building_boxes(scene):
     """(min, max) corners of each building box, float64 arrays."""
-    return [(np.asarray(b.box.min, float), np.asarray(b.box.max, float)) for b in scene.buildings]
+    return [(np.asarray(lo, float), np.asarray(hi, float)) for lo, hi in scene.boxes()]
 
 
 def box_mesh(boxes):
@@ -102,7 +102,7 @@ def air_ranges(layout, show_buildings):
     kind = layout.air_kind
     n_free = int(np.searchsorted(kind, lattice.FREE, side="right")) if len(kind) else 0
     first_building = n_free + int(np.count_nonzero((kind == lattice.LAYER) | (kind == lattice.WALL)))
-    first_mover = first_building + int(np.count_nonzero(kind == lattice.BUILDING))
+    first_mover = first_building + int(np.count_nonzero((kind == lattice.BUILDING) | (kind == lattice.SOLID)))
     return (0, n_free), (n_free, first_building if show_buildings else first_mover)
 
 

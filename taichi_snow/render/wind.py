@@ -29,8 +29,8 @@ DOMAIN_SHARE = 0.25       # ... or, with no buildings, this share of the domain'
 def default_slice_height(scene) -> float:
     """Metres: half the tallest building's height (through the block and its lee), else a quarter of
     the domain's height."""
-    if scene.buildings:
-        return BUILDING_MID * max(float(b.box.max[1]) for b in scene.buildings)
+    if scene.boxes():
+        return BUILDING_MID * max(float(hi[1]) for _, hi in scene.boxes())
     return DOMAIN_SHARE * float(scene.domain.size[1])
 
 

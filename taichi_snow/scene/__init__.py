@@ -14,11 +14,11 @@ domain, ``model`` holds the dataclasses.
 """
 from .errors import SceneError
 from .model import (AirCfg, BuildingCfg, Box, CameraCfg, DomainCfg, Gust, MoverCfg, Scene, SnowCfg, Sphere,
-                    TimeCfg, WatchdogCfg, WindCfg, default_camera)
+                    TerrainCfg, TimeCfg, WatchdogCfg, WindCfg, default_camera)
 from .schema import (ADVECTIONS, AIR_MODELS, INITIAL, INTEGRATORS, LAYERS, MAX_WIND_SOURCES, QUALITIES, SIDES, SLIPS,
                      WIND_TYPES)
 
 __all__ = ["SceneError", "Scene", "Box", "Sphere", "TimeCfg", "DomainCfg", "AirCfg", "SnowCfg", "WindCfg", "Gust",
-           "BuildingCfg", "MoverCfg", "CameraCfg", "WatchdogCfg", "default_camera", "INTEGRATORS", "SIDES",
+           "BuildingCfg", "TerrainCfg", "MoverCfg", "CameraCfg", "WatchdogCfg", "default_camera", "INTEGRATORS", "SIDES",
            "LAYERS", "AIR_MODELS", "INITIAL", "WIND_TYPES", "QUALITIES", "MAX_WIND_SOURCES",
            "ADVECTIONS", "SLIPS"]

@@ -163,7 +163,19 @@ class WindCfg(_Cfg):
 
 @dataclass(eq=False)
 class BuildingCfg(_Cfg):
-    box: Box
+    box: Box | None = None
+    mesh: str | None = None             # the mesh file's absolute path (geometry/mesh.py)
+    position: np.ndarray | None = None  # mesh only
+    scale: float | None = None
+    rotate: float | None = None
+    _vectors = ("position",)
+
+
+@dataclass(eq=False)
+class TerrainCfg(_Cfg):
+    heightmap: str | None = None        # absolute paths (geometry/terrain.py)
+    height: float = D("terrain.height")
+    mesh: str | None = None
 
 
 @dataclass(eq=False)
@@ -227,11 +239,20 @@ class Scene(_Cfg):
     quality: str | None = D("quality")     # a preset (presets.py) applied when a Simulation is built
     watchdog: WatchdogCfg = field(default_factory=WatchdogCfg)
     cover: CoverCfg | None = None          # the snow cover (cover/); None: off, nothing of it built
+    terrain: TerrainCfg | None = None      # the ground's shape (geometry/); None: flat at y = 0
     source: str = field(default="<dict>", compare=False)   # where it was read from; not part of the scene
 
     def __post_init__(self):
         self._derived = set()  # snow fields filled from the domain, recomputed by replace()
         self._derive()
+
+    def boxes(self) -> list:
+        """[(min, max)] of the box buildings (mesh buildings are geometry/'s)."""
+        return [(b.box.min, b.box.max) for b in self.buildings if b.box is not None]
+
+    @property
+    def has_meshes(self) -> bool:
+        return any(b.mesh is not None for b in self.buildings)
 
     def _derive(self):
         d, s = self.domain, self.snow
@@ -278,12 +299,14 @@ class Scene(_Cfg):
         snow = dict(v["snow"], spawn=box(v["snow"]["spawn"]))
         return cls(name=v["name"], description=v["description"], seed=v["seed"], time=TimeCfg(**v["time"]),
                    domain=DomainCfg(**v["domain"]), air=AirCfg(**v["air"]), snow=SnowCfg(**snow),
-                   wind=[wind(w) for w in v["wind"]], buildings=[BuildingCfg(box(b["box"])) for b in v["buildings"]],
+                   wind=[wind(w) for w in v["wind"]], buildings=[BuildingCfg(box(b["box"]), b["mesh"], b["position"], b["scale"], b["rotate"])
+                                             for b in v["buildings"]],
                    movers=[MoverCfg(**m) for m in v["movers"]],
                    camera=None if v["camera"] is None else CameraCfg(**v["camera"]),
                    quality=v["quality"], watchdog=WatchdogCfg(**v["watchdog"]),
                    cover=None if v["cover"] is None else CoverCfg(**dict(
                        v["cover"], erosion=None if v["cover"]["erosion"] is None else ErosionCfg(**v["cover"]["erosion"]))),
+                   terrain=None if v["terrain"] is None else TerrainCfg(**v["terrain"]),
                    source=source)
 
     def to_dict(self) -> dict:

@@ -179,8 +179,27 @@ SECTIONS = {
             "required."),
     ),
     "buildings": (
-        Key("box", "box", REQUIRED, "The block. Must lie inside `[0, cells * spacing]` (touching faces is fine, "
-            "e.g. standing on the ground at y = 0).", note="inside the domain"),
+        Key("box", "box", None, "A block. Must lie inside `[0, cells * spacing]` (touching faces is fine, "
+            "e.g. standing on the ground at y = 0). Give `box` **or** `mesh`.", note="inside the domain",
+            shown="-"),
+        Key("mesh", "string", None, "A building's mesh file (OBJ, STL, PLY, glTF/GLB, OFF: whatever trimesh "
+            "reads), relative to the scene file; metres, y up. It must be watertight (an open mesh is repaired "
+            "with a warning where trimesh can close it) and, once placed, lie inside the domain and below the "
+            "spawn box. See \"Meshes and terrain\".", shown="-"),
+        Key("position", "vec3", None, "Used only with `mesh`: where the file's origin goes.", unit="m",
+            shown="`[0, 0, 0]`"),
+        Key("scale", "number", None, "Used only with `mesh`: a uniform scale of the file's coordinates.",
+            gt=0, shown="`1`"),
+        Key("rotate", "number", None, "Used only with `mesh`: a turn about the vertical (y) axis through the "
+            "file's origin, counter-clockwise seen from above.", unit="degrees", shown="`0`"),
+    ),
+    "terrain": (
+        Key("heightmap", "string", None, "A greyscale image (8- or 16-bit PNG, ...) laid over the whole x-z "
+            "footprint as the cover's maps show it: x to the right, z up the image; black is 0, white "
+            "`height`. Its aspect ratio must match the footprint's. Give `heightmap` **or** `mesh`.", shown="-"),
+        Key("height", "number", 8.0, "Used only with `heightmap`: the height of white.", unit="m", gt=0),
+        Key("mesh", "string", None, "A terrain mesh (any format trimesh reads; it may be an open surface): the "
+            "ground is its highest surface over each point, 0 where it has none.", shown="-"),
     ),
     "movers": (
         Key("path", "path", REQUIRED, "Polyline to follow, starting at the first point. Every point must lie "
@@ -251,7 +270,8 @@ SECTIONS = {
     ),
 }
 LISTS = ("wind", "buildings", "movers")   # sections that are lists of mappings
-TOP_SECTIONS = ("time", "domain", "air", "snow", "wind", "buildings", "movers", "camera", "watchdog", "cover")
+TOP_SECTIONS = ("time", "domain", "air", "snow", "wind", "buildings", "movers", "camera", "watchdog", "cover",
+                "terrain")
 
 
 def keys(section: str) -> dict:

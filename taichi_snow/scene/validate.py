@@ -16,7 +16,7 @@ import numpy as np
 
 from .. import limits
 from ..cover import budget
-from . import schema
+from . import geometry, schema
 from .errors import SceneError
 
 _COMPARE = {">": operator.gt, ">=": operator.ge, "<": operator.lt, "<=": operator.le}
@@ -225,6 +225,34 @@ def _wind(ctx, key, raw):
     return w
 
 
+def _building(ctx, key, raw):
+    b = section(ctx, key, raw, "buildings")
+    if b["box"] is not None and b["mesh"] is not None:
+        ctx.fail(f"{key}.mesh", "give either 'box' or 'mesh', not both")
+    if b["box"] is None and b["mesh"] is None:
+        ctx.fail(key, "a building needs 'box' or 'mesh'")
+    if b["box"] is not None:
+        for k in ("position", "scale", "rotate"):
+            if b[k] is not None:
+                ctx.fail(f"{key}.{k}", f"'{k}' places a mesh; a box is placed by its min and max")
+    else:
+        b["position"] = np.zeros(3) if b["position"] is None else b["position"]
+        b["scale"] = 1.0 if b["scale"] is None else b["scale"]
+        b["rotate"] = 0.0 if b["rotate"] is None else b["rotate"]
+    return b
+
+
+def _terrain(ctx, key, raw):
+    t = section(ctx, key, raw, "terrain")
+    if t["heightmap"] is not None and t["mesh"] is not None:
+        ctx.fail(f"{key}.mesh", "give either 'heightmap' or 'mesh', not both")
+    if t["heightmap"] is None and t["mesh"] is None:
+        ctx.fail(key, "terrain needs 'heightmap' or 'mesh'")
+    if t["mesh"] is not None and _given(raw, "height"):
+        ctx.fail(f"{key}.height", "'height' scales a heightmap; a terrain mesh has its own heights")
+    return t
+
+
 def _items(ctx, data, name, parse):
     pairs = _list(ctx, name, data[name]) if data.get(name) is not None else []
     if name == "wind" and len(pairs) > schema.MAX_WIND_SOURCES:
@@ -254,11 +282,13 @@ def check(data, ctx: Ctx) -> dict:
     if _given(snow, "drag"):
         out["snow"]["fall_speed"] = None
     out["wind"] = _items(ctx, data, "wind", _wind)
-    out["buildings"] = _items(ctx, data, "buildings", lambda c, k, v: section(c, k, v, "buildings"))
+    out["buildings"] = _items(ctx, data, "buildings", _building)
     out["movers"] = _items(ctx, data, "movers", lambda c, k, v: section(c, k, v, "movers"))
     out["camera"] = None if data.get("camera") is None else section(ctx, "camera", data["camera"], "camera")
     out["cover"] = None if data.get("cover") is None else section(ctx, "cover", data["cover"], "cover")
+    out["terrain"] = None if data.get("terrain") is None else _terrain(ctx, "terrain", data["terrain"])
     against_domain(out, ctx)
+    geometry.check(out, ctx, domain_size(out["domain"]), out["snow"]["spawn"] or default_spawn(out["domain"]))
     sizes(out, ctx)
     if out["cover"] is not None:
         _cover(out, ctx)
@@ -298,7 +328,7 @@ def against_domain(s, ctx):
     size = domain_size(s["domain"])
     closed = "y" if s["domain"]["sides"] == "periodic" else "xyz"
     for i, b in enumerate(s["buildings"]):
-        for end in ("min", "max"):
+        for end in ("min", "max") if b["box"] is not None else ():
             _inside(ctx, f"buildings[{i}].box.{end}", b["box"][end], size)
     spawn = s["snow"]["spawn"]
     if spawn is not None:
@@ -306,7 +336,7 @@ def against_domain(s, ctx):
             _inside(ctx, f"snow.spawn.{end}", spawn[end], size)
     spawn = spawn if spawn is not None else default_spawn(s["domain"])
     for i, b in enumerate(s["buildings"]):
-        if _within(spawn, b["box"]):
+        if b["box"] is not None and _within(spawn, b["box"]):
             ctx.fail("snow.spawn", f"the spawn box lies wholly inside buildings[{i}]: snow would have no room "
                      "to appear")
     for i, m in enumerate(s["movers"]):
@@ -349,7 +379,8 @@ def _cover(s, ctx):
     """The cover's budget must exist: a flake's share of snow splits into enough quanta (cover/budget.py)."""
     spawn = s["snow"]["spawn"] if s["snow"]["spawn"] is not None else default_spawn(s["domain"])
     plan = budget.plan(s["cover"], s["snow"], domain_size(s["domain"]), s["domain"]["spacing"],
-                       spawn["min"], spawn["max"], [(b["box"]["min"], b["box"]["max"]) for b in s["buildings"]])
+                       spawn["min"], spawn["max"], [(b["box"]["min"], b["box"]["max"]) for b in s["buildings"] if b["box"] is not None],
+                       s.get("_terrain_heights"))
     if not isinstance(plan, budget.Budget):
         ctx.fail(*plan)
 
@@ -362,7 +393,8 @@ def sizes(s, ctx):
     """The memory the scene would allocate, estimated from its numbers (limits.py), and the
     stated bounds on its counts: before anything is allocated."""
     d, snow, sp = s["domain"], s["snow"], s["domain"]["spacing"]
-    extra = sum(limits.box_particles(b["box"]["min"], b["box"]["max"], sp) for b in s["buildings"])
+    extra = sum(limits.box_particles(b["box"]["min"], b["box"]["max"], sp) for b in s["buildings"] if b["box"] is not None)
+    extra += s.get("_mesh_particles", 0)
     extra += sum(limits.sphere_particles(m["radius"], sp) for m in s["movers"])
     args = dict(cells=d["cells"], spacing=sp, sides=d["sides"], air_model=s["air"]["model"],
                 air_reach=s["air"]["reach"], snow_count=snow["count"], snow_reach=snow["reach"],

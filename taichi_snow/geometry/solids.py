@@ -1,0 +1,147 @@
+"""A scene's mesh buildings and terrain as the simulation meets them, in NumPy.
+
+- `sdf`: the signed distance (metres, negative inside) to the union of the mesh buildings, on a
+  grid of `pitch` over their bounding box (PAD voxels more on each side), from the meshes'
+  voxels by exact Euclidean distance transforms (scipy). A voxel is solid where the mesh's surface
+  passes through it or it lies inside, so the zero level stands at most a voxel outside the true
+  surface: a flake kept where the distance is positive is outside the mesh.
+- `heights`: the terrain's height grid (terrain.py), or None for flat ground at y = 0.
+
+The pitch is the snow's collision resolution: a quarter of the air's spacing, or the collision
+distance where that is finer (but no finer than a sixteenth of the spacing).
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from . import mesh as meshes
+from . import terrain as terrains
+
+PAD = 3          # voxels of free space around the meshes' box in the distance grid
+FAR = 1e6        # the distance reported outside the grid (m): far from every mesh
+
+
+def pitch_for(spacing, collision_distance) -> float:
+    s = float(spacing)
+    cd = float(collision_distance) if collision_distance is not None else 0.5 * s
+    return float(min(0.25 * s, max(cd, s / 16.0)))
+
+
+def placed_meshes(scene):
+    """[(index in scene.buildings, placed trimesh)] of the scene's mesh buildings (validated)."""
+    out = []
+    for i, b in enumerate(scene.buildings):
+        if b.mesh is not None:
+            m, reason = meshes.load(b.mesh)
+            if m is None:
+                raise ValueError(f"{scene.source}: buildings[{i}].mesh: {reason}")
+            out.append((i, meshes.place(m, b.position, b.scale, b.rotate)))
+    return out
+
+
+def terrain_heights(scene, size=None):
+    """The terrain's heights (n_x, n_z), or None when the scene has no terrain."""
+    t = scene.terrain
+    if t is None:
+        return None
+    size = scene.domain.size if size is None else size
+    if t.heightmap is not None:
+        h, reason = terrains.read_heightmap(t.heightmap, t.height)
+    else:
+        m, reason = meshes.load(t.mesh, watertight=False)
+        h = None if m is None else terrains.sample_mesh(m, size, pitch_for(scene.domain.spacing,
+                                                                           scene.snow.collision_distance))
+    if h is None:
+        raise ValueError(f"{scene.source}: terrain: {reason}")
+    return h
+
+
+def union_bounds(placed):
+    lo = np.min([m.bounds[0] for _, m in placed], axis=0)
+    hi = np.max([m.bounds[1] for _, m in placed], axis=0)
+    return lo, hi
+
+
+@dataclass
+class Solids:
+    size: np.ndarray
+    pitch: float
+    origin: np.ndarray | None      # the centre of voxel (0, 0, 0) of sdf
+    sdf: np.ndarray | None         # (nx, ny, nz) float32, metres
+    heights: np.ndarray | None     # the terrain (n_x, n_z), metres
+    placed: list                   # [(building index, trimesh)]
+
+    @classmethod
+    def build(cls, scene):
+        from scipy import ndimage
+        size = np.asarray(scene.domain.size, float)
+        pitch = pitch_for(scene.domain.spacing, scene.snow.collision_distance)
+        placed = placed_meshes(scene)
+        origin = sdf = None
+        if placed:
+            lo, hi = union_bounds(placed)
+            base = (np.floor(lo / pitch) - PAD).astype(np.int64)
+            top = (np.ceil(hi / pitch) + PAD).astype(np.int64)
+            occ = np.zeros(tuple(int(n) for n in top - base + 1), bool)
+            for _, m in placed:
+                v, o = meshes.voxelize(m, pitch)
+                at = np.rint(o / pitch).astype(np.int64) - base
+                at = np.maximum(at, 0)
+                end = np.minimum(at + v.shape, occ.shape)
+                occ[at[0]:end[0], at[1]:end[1], at[2]:end[2]] |= v[:end[0] - at[0], :end[1] - at[1], :end[2] - at[2]]
+            out = ndimage.distance_transform_edt(~occ) * pitch
+            inn = ndimage.distance_transform_edt(occ) * pitch
+            sdf = np.where(occ, -(inn - 0.5 * pitch), out - 0.5 * pitch).astype(np.float32)
+            origin = base.astype(np.float64) * pitch
+        return cls(size, pitch, origin, sdf, terrain_heights(scene, size), placed)
+
+    @property
+    def has_meshes(self) -> bool:
+        return self.sdf is not None
+
+    def distance(self, p) -> np.ndarray:
+        """The signed distance to the meshes at points p (n, 3), trilinear (FAR off the grid)."""
+        p = np.atleast_2d(np.asarray(p, float))
+        if self.sdf is None:
+            return np.full(len(p), FAR)
+        from scipy import ndimage
+        f = ((p - self.origin) / self.pitch).T
+        inside = np.all((f >= 0) & (f <= np.array(self.sdf.shape)[:, None] - 1), axis=0)
+        out = np.full(len(p), FAR)
+        if inside.any():
+            out[inside] = ndimage.map_coordinates(self.sdf, f[:, inside], order=1, mode="nearest")
+        return out
+
+    def ground(self, x, z) -> np.ndarray:
+        if self.heights is None:
+            return np.zeros(np.shape(x))
+        return terrains.height_at(self.heights, self.size, x, z)
+
+    def solid(self, p) -> np.ndarray:
+        """True where points p (n, 3) lie in a mesh building or under the terrain."""
+        p = np.atleast_2d(np.asarray(p, float))
+        return (self.distance(p) < 0.0) | (p[:, 1] < self.ground(p[:, 0], p[:, 2]))
+
+    def tops(self, x, z) -> np.ndarray:
+        """The height of the highest mesh surface over each point (x, z): the distance's zero
+        crossing above the highest solid voxel of the nearest voxel column, or -inf where no mesh
+        stands over it."""
+        x, z = np.asarray(x, float), np.asarray(z, float)
+        out = np.full(x.shape, -np.inf)
+        if self.sdf is None:
+            return out
+        i = np.rint((x - self.origin[0]) / self.pitch).astype(int)
+        k = np.rint((z - self.origin[2]) / self.pitch).astype(int)
+        ok = (i >= 0) & (i < self.sdf.shape[0]) & (k >= 0) & (k < self.sdf.shape[2])
+        solid = self.sdf[i[ok], :, k[ok]] < 0.0                   # (n, ny)
+        has = solid.any(axis=1)
+        j = self.sdf.shape[1] - 1 - np.argmax(solid[:, ::-1], axis=1)
+        col = self.sdf[i[ok], :, k[ok]].astype(np.float64)
+        n = np.arange(len(j))
+        below, above = col[n, j], col[n, np.minimum(j + 1, col.shape[1] - 1)]   # < 0, >= 0 (PAD free voxels)
+        h = self.origin[1] + (j + below / np.minimum(below - above, -1e-12)) * self.pitch
+        sel = np.flatnonzero(ok)
+        out[sel[has]] = h[has]
+        return out

@@ -121,10 +121,10 @@ def build(scene, solids=None) -> Layout:
             kind[idx[:, 1] == d.cells[1] - 1] = LAYER
         # Buildings replace the lattice particles inside (and just around) their boxes.
         blocks = []
-        for b in scene.buildings:
-            keep = ~_inside(pos, b.box.min, b.box.max, pad=CLEARANCE * s)
+        for lo_b, hi_b in scene.boxes():
+            keep = ~_inside(pos, lo_b, hi_b, pad=CLEARANCE * s)
             pos, kind = pos[keep], kind[keep]
-            blocks.append(box_particles(b.box.min, b.box.max, s))
+            blocks.append(box_particles(lo_b, hi_b, s))
         if blocks:
             bp = np.unique(np.round(np.concatenate(blocks), 9), axis=0)
             pos = np.concatenate([pos, bp])
@@ -230,6 +230,10 @@ def features(scene, layout) -> list:
         f.append("reaction")
     if scene.buildings:
         f.append("buildings")
+    if scene.has_meshes:
+        f.append("meshes")
+    if scene.terrain is not None:
+        f.append("terrain")
     if scene.movers:
         f.append("movers")
     if scene.domain.sides == "walls":

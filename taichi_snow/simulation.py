@@ -72,7 +72,11 @@ class Simulation:
         runtime.ensure(arch, precision, threads)   # threads None: the live runtime's
         self.arch = runtime.current_arch_name()
         self.precision = precision
-        self.layout = lattice.build(scene)
+        self.solids = None     # mesh buildings and terrain (geometry/solids.py), or None
+        if scene.has_meshes or scene.terrain is not None:
+            from .geometry.solids import Solids
+            self.solids = Solids.build(scene)
+        self.layout = lattice.build(scene, self.solids)
         self.config = config.build(scene, self.layout, on_cpu=runtime.on_cpu())
         cfg = self.config
         self.periodic = cfg.periodic
@@ -82,13 +86,17 @@ class Simulation:
         size = scene.domain.size
         self.features = lattice.features(scene, self.layout)     # a report; the step reads config
         with runtime.arena() as self._arena:   # one SNode tree, freed by close()
+            self.solid_field = None
+            if self.solids is not None:
+                from .geometry.field import SolidField
+                self.solid_field = SolidField(self.solids)
             self.wind = Wind(scene.wind, exact=cfg.stable) if (cfg.has_air or cfg.grid) else None
             snow_query = max(scene.snow.reach * scene.domain.spacing, scene.snow.collision_distance)
             self.air = Air(scene, self.layout, self.wind, snow_query, cfg) if cfg.has_air else None
             self.grid = None                 # the grid air (air.model: grid), instead of particles
             if cfg.grid:
                 from .grid.air import GridAir
-                self.grid = GridAir(scene, cfg, self.wind)
+                self.grid = GridAir(scene, cfg, self.wind, self.solids)
             movers = np.flatnonzero(self.layout.air_kind == lattice.MOVER)
             first_mover = int(movers[0]) if len(movers) else len(self.layout.air_kind)
             self.movers = (Movers(scene.movers, self.layout, first_mover, size, cfg.periodic,
@@ -96,12 +104,13 @@ class Simulation:
             self.cover = self.erosion = None   # the snow cover (scene section cover:) and its erosion
             if scene.cover is not None:
                 from .cover.surface import Cover
-                self.cover = Cover(scene, cover_budget(scene), cfg.periodic)
+                self.cover = Cover(scene, cover_budget(scene, self._column_bases()), cfg.periodic, self.solid_field)
                 if scene.cover.erosion is not None:
                     from .cover.erosion import Erosion
                     self.erosion = Erosion(scene, self.cover, self.grid if cfg.grid else self.air, cfg.grid,
                                            scene.snow.count)
-            self.snow = Snow(scene, self.layout, self.grid if cfg.grid else self.air, cfg, self.cover, self.erosion)
+            self.snow = Snow(scene, self.layout, self.grid if cfg.grid else self.air, cfg, self.cover, self.erosion,
+                             self.solid_field)
             self.watchdog_every = int(watchdog_every)
             self.watchdog = Watchdog(self) if self.watchdog_every > 0 else None
         self.phases = phases(self)
@@ -112,6 +121,16 @@ class Simulation:
         self.wind_strength, self.wind_turn = 1.0, 0.0
         self._wall = []       # seconds per step() call, with the step count
         self.profile = None   # set to {} to collect seconds per phase cost
+
+    def _column_bases(self):
+        """The cover columns' base heights from the terrain and the mesh roofs (None: flat ground)."""
+        if self.solids is None:
+            return None
+        from .cover.budget import columns
+        from .cover.surface import column_surfaces
+        shape, cell = columns(self.scene.domain.size, self.scene.cover.cell)
+        ground, tops = column_surfaces(self.solids, shape, cell)
+        return np.maximum(ground, tops)
 
     def close(self):
         """Free this simulation's fields (a process can hold only so many); it is unusable after."""

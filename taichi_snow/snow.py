@@ -51,7 +51,7 @@ def drag_coefficient(scene) -> float:
 class Snow:
     force_atomic = False      # tests: run the GPU's atomic reaction sums on the CPU
 
-    def __init__(self, scene, layout, air, cfg, cover=None, erosion=None):
+    def __init__(self, scene, layout, air, cfg, cover=None, erosion=None, solids=None):
         periodic = cfg.periodic
         self.count = scene.snow.count
         self.air = air                                  # None for the conventional foil; the GridAir on a grid
@@ -72,6 +72,9 @@ class Snow:
         self.covers = cover is not None                 # then the cover, not the air, meets the boxes
         self.erosion = erosion                          # the wind lifting the cover (cover/erosion.py), or None
         self.erodes = erosion is not None
+        self.solids = solids                            # mesh buildings and terrain (geometry/field.py), or None
+        self.meshes = solids is not None and solids.meshes
+        self.terrain = solids is not None and solids.terrain
         self.reacts = cfg.reacts
         self.stable = cfg.stable                        # exact drag and reaction
         self.serial = runtime.serial(self.count, DRAG_NS)
@@ -236,7 +239,12 @@ class Snow:
             hit = hit or self.air.blocked(p)
         elif ti.static(self.on_grid and self.covers):    # the cover meets the boxes (below)
             hit = hit or self.air.mover_hit(p)
-        ground = p[1] < 0.0
+        if ti.static(self.meshes and not self.covers):  # a mesh building's surface (with a cover: touch)
+            hit = hit or self.solids.distance(p) < 0.0
+        floor = 0.0
+        if ti.static(self.terrain):
+            floor = self.solids.ground(p[0], p[2])
+        ground = p[1] < floor
         blown = False
         if ti.static(self.covers):      # roofs, box faces and the snow's surface (cover/surface.py)
             ground = False

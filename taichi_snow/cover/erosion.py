@@ -108,7 +108,7 @@ class Erosion:
             out = BLOWN
             if fid % CARRIERS == 0:
                 out = LIFT
-                p[1] = self.cover.level[c][0] + LIFT_GAP
+                p[1] = self.cover.level[c][0] + self.cover.rise(c, p, False) + LIFT_GAP
                 u[1] = self.kick * (1.0 + uniform(fid, sub, 7, self.seed))
                 self.pending[fid // CARRIERS] = c[0] * self.cover.shape[1] + c[1]
                 ti.atomic_add(self.carriers[c], 1)

@@ -1,9 +1,12 @@
 """The snow cover: a height map of whole quanta (budget.py) over the x-z footprint, in kernels.
 
 Each column holds snow on its topmost upward surface (`top`: the ground, or the top of the
-highest box whose footprint holds the column's centre) and, where that surface is a roof, on the
-ground under it (`low`: the ground under a canopy or a bridge, and the strip of ground between a
-box's face and its columns' centres). `base` is the height of the top surface.
+highest box whose footprint holds the column's centre, or the highest mesh surface over it) and,
+where that surface is a roof, on the ground under it (`low`: the ground under a canopy or a
+bridge, and the strip of ground between a building's face and its columns' centres). `base` is
+the height of the top surface, `ground` the terrain's at the column's centre (geometry/; 0 on flat
+ground); a column is a roof where its base stands above its ground. On open terrain the snow's
+surface within a column follows the terrain's slope (its height at the flake, not at the centre).
 
 Before the flakes move, `freeze` copies the surfaces' heights into `level`: the flakes of a substep
 land on the surfaces as they stood at its start, so no landing depends on another flake's deposit
@@ -14,6 +17,9 @@ move, which says where it touched down:
     put back on the face it crossed and loses its velocity into the box, and goes on in the air;
   - a flake that is inside a box without having crossed a face (it cannot, but a live change
     could put it there) respawns as a collision;
+  - inside a mesh building (geometry/field.py): where the surface faces up and the flake came
+    from outside, it lands (on the column's top surface, or on `low` well under it); else it is
+    put back outside along the distance's gradient, its velocity into the mesh removed;
   - under its column's top surface, it lands there: on `low` under a roof, else on `top`;
 A flake that settles (all of them, without erosion: cover/erosion.py decides otherwise) calls
 `deposit`: its load is spread over the four nearest columns on the same surface with the bilinear
@@ -38,13 +44,22 @@ NONE, TOP, LOW = 0, 1, 2   # where a flake touched down: nowhere, a column's top
 SETTLE_SHARE = 0.125   # of the excess over the angle of repose moved per substep and neighbour
 FACE_GAP = 1e-4        # m: a flake put back on a box's face stands this far outside it
 SAME_SURFACE = 1.0     # a neighbour whose base differs by more than this many cells is another surface
+ROOF_EPS = 1e-3        # m: a column is a roof where its base stands this much above its ground
+UPWARD = 0.2           # a mesh surface whose normal's y passes this faces up: snow lands on it
 COLUMN_NS = 20         # per column and pass, for choosing serial loops
 NEIGHBOURS = ((1, 0), (-1, 0), (0, 1), (0, -1))
 
 
+def column_surfaces(solids, shape, cell):
+    """(ground, tops) (m_x, m_z): the terrain's height and the highest mesh surface (-inf: none) at
+    each column's centre (geometry/solids.py)."""
+    cx, cz = np.meshgrid((np.arange(shape[0]) + 0.5) * cell[0], (np.arange(shape[1]) + 0.5) * cell[1], indexing="ij")
+    return solids.ground(cx, cz), solids.tops(cx, cz)
+
+
 @ti.data_oriented
 class Cover:
-    def __init__(self, scene, budget, periodic):
+    def __init__(self, scene, budget, periodic, solids=None):
         self.budget = budget
         self.shape = tuple(budget.shape)
         self.cell = tuple(budget.cell)
@@ -52,8 +67,15 @@ class Cover:
         self.periodic = tuple(bool(p) for p in periodic)
         self.boxes = [(tuple(map(float, lo)), tuple(map(float, hi))) for lo, hi in scene.boxes()]
         base, self.ranges = roofs(self.boxes, self.shape, self.cell)
-        self.roofed = bool(np.any(base > 0.0))      # any roof: the ground under roofs has its own layer
-        self.open = base <= 0.0                     # columns with nothing built above (NumPy, for stats)
+        ground = np.zeros(self.shape)
+        self.solids = solids                        # geometry/field.py's SolidField, or None
+        self.meshes = solids is not None and solids.meshes
+        self.terrain = solids is not None and solids.terrain
+        if solids is not None:
+            ground, tops = column_surfaces(solids.solids, self.shape, self.cell)
+            base = np.maximum(np.maximum(base, ground), tops)
+        self.roofed = bool(np.any(base > ground + ROOF_EPS))   # any roof: the ground under roofs has its own layer
+        self.open = base <= ground + ROOF_EPS       # columns with nothing built above (NumPy, for stats)
         self.quanta = int(budget.quanta)
         self.dq = float(budget.depth_per_quantum)   # m of depth per quantum in a column
         self.slope = math.tan(math.radians(float(scene.cover.repose)))
@@ -61,6 +83,7 @@ class Cover:
         self.same = SAME_SURFACE * min(self.cell)   # m: bases closer than this are one surface
         self.serial = runtime.serial(self.shape[0] * self.shape[1], COLUMN_NS)
         self.base = runtime.field(float, self.shape)
+        self.ground = runtime.field(float, self.shape) if self.terrain else None
         self.top = runtime.field(ti.i32, self.shape)
         self.low = runtime.field(ti.i32, self.shape) if self.roofed else None
         self.flow = runtime.field(ti.i32, self.shape + (4,)) if self.slides else None
@@ -69,6 +92,8 @@ class Cover:
         # (that would depend on the order the threads run them in)
         self.level = runtime.vector(2, float, self.shape)
         fill(self.base, base)
+        if self.terrain:
+            fill(self.ground, ground)
 
     # -- the columns -------------------------------------------------------------------------
     @ti.func
@@ -92,18 +117,39 @@ class Cover:
         return n, ok
 
     @ti.func
+    def ground_of(self, c):
+        g = 0.0
+        if ti.static(self.terrain):
+            g = self.ground[c]
+        return g
+
+    @ti.func
+    def rise(self, c, p, low: ti.template()):
+        """The terrain's rise from column c's centre to p (0 on flat ground, and on a roof unless
+        `low`, the ground under it): the snow's surface on the ground follows the terrain's slope."""
+        r = 0.0
+        if ti.static(self.terrain):
+            if ti.static(low) or not self.is_roof(c):
+                r = self.solids.ground(p[0], p[2]) - self.ground[c]
+        return r
+
+    @ti.func
+    def is_roof(self, c):
+        return self.base[c] > self.ground_of(c) + ROOF_EPS
+
+    @ti.func
     def surface(self, c):
         return self.base[c] + ti.cast(self.top[c], float) * self.dq
 
     @ti.func
     def freeze(self):
-        """level = the top surface's height and the depth under the roof, before the flakes move."""
+        """level = the heights of the top surface and of the snow under the roof, before the flakes move."""
         ti.loop_config(serialize=self.serial)
         for i, k in ti.ndrange(*self.shape):
             c = ti.Vector([i, k])
-            low = 0.0
+            low = self.ground_of(c)
             if ti.static(self.roofed):
-                low = ti.cast(self.low[c], float) * self.dq
+                low += ti.cast(self.low[c], float) * self.dq
             self.level[c] = ti.Vector([self.surface(c), low])
 
     # -- a flake's touch ---------------------------------------------------------------------
@@ -140,12 +186,33 @@ class Cover:
                     for a in ti.static(range(3)):
                         if ti.static(self.periodic[a]):
                             p[a] = wrap(p[a], self.size[a])
+        if ti.static(self.meshes):
+            if not done:
+                d = self.solids.distance(p)
+                if d < 0.0:
+                    n = self.solids.normal(p)
+                    c = self.column(p)
+                    if n[1] > UPWARD and self.solids.distance(q) >= 0.0:    # from outside onto a surface facing up
+                        done = True
+                        where = TOP
+                        if ti.static(self.roofed):
+                            if p[1] < self.base[c] - self.same:           # well under the column's top surface
+                                where = LOW
+                    else:           # put back outside (then it may still land below: the column's test)
+                        out = True
+                        p, u, n, out = self.solids.push_out(p, u, d)
+                        if not out:
+                            done = True
+                            collided = 1
+                        for a in ti.static(range(3)):
+                            if ti.static(self.periodic[a]):
+                                p[a] = wrap(p[a], self.size[a])
         if not done:
             c = self.column(p)
-            if ti.static(self.roofed) and self.base[c] > 0.0 and p[1] < self.base[c]:   # under a roof
-                if p[1] <= self.level[c][1]:
+            if ti.static(self.roofed) and self.is_roof(c) and p[1] < self.base[c]:   # under a roof
+                if p[1] <= self.level[c][1] + self.rise(c, p, True):
                     where = LOW
-            elif p[1] <= self.level[c][0]:
+            elif p[1] <= self.level[c][0] + self.rise(c, p, False):
                 where = TOP
         return where, c, collided, p, u
 
@@ -166,14 +233,14 @@ class Cover:
                 if share > 0:
                     if under or ti.static(not self.roofed):
                         if ti.static(self.roofed):      # the ground under n's roof, or n's open ground
-                            if self.base[n] > 0.0:
+                            if self.is_roof(n):
                                 ti.atomic_add(self.low[n], share)
                             else:
                                 ti.atomic_add(self.top[n], share)
                         else:
                             ti.atomic_add(self.top[n], share)
                         given += share
-                    elif ti.abs(self.base[n] - self.base[c]) <= self.same:
+                    elif ti.abs(self.base[n] - self.base[c]) <= self.same or (not self.is_roof(n) and not self.is_roof(c)):
                         ti.atomic_add(self.top[n], share)
                         given += share
         if ti.static(self.roofed):

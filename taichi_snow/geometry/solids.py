@@ -128,10 +128,11 @@ class Solids:
         """The height of the highest mesh surface over each point (x, z): the distance's zero
         crossing above the highest solid voxel of the nearest voxel column, or -inf where no mesh
         stands over it."""
-        x, z = np.asarray(x, float), np.asarray(z, float)
+        shape = np.shape(x)
+        x, z = np.asarray(x, float).ravel(), np.asarray(z, float).ravel()
         out = np.full(x.shape, -np.inf)
         if self.sdf is None:
-            return out
+            return out.reshape(shape)
         i = np.rint((x - self.origin[0]) / self.pitch).astype(int)
         k = np.rint((z - self.origin[2]) / self.pitch).astype(int)
         ok = (i >= 0) & (i < self.sdf.shape[0]) & (k >= 0) & (k < self.sdf.shape[2])
@@ -144,4 +145,4 @@ class Solids:
         h = self.origin[1] + (j + below / np.minimum(below - above, -1e-12)) * self.pitch
         sel = np.flatnonzero(ok)
         out[sel[has]] = h[has]
-        return out
+        return out.reshape(shape)

@@ -28,7 +28,8 @@ from .turbulence import Dispersion
 
 GRID_CFL = 1.0         # the largest displacement in a substep, in cells (air or mover)
 CELL_NS = 10           # per cell and substep, for choosing serial loops
-FLUID, BUILDING, MOVER = 0, 1, 2     # Fluid.solid's values
+FLUID, BUILDING, MOVER, GROUND = 0, 1, 2, 3   # Fluid.solid's values; GROUND: a mesh building's or the terrain's
+# cells (solid to the air; the snow meets the exact surface instead, geometry/field.py)
 
 
 def building_cells(boxes, shape, h) -> np.ndarray:
@@ -51,7 +52,7 @@ def building_cells(boxes, shape, h) -> np.ndarray:
 class GridAir:
     """The grid air of one scene: `phases()` for the step, readouts for stats and snapshots."""
 
-    def __init__(self, scene, cfg, wind):
+    def __init__(self, scene, cfg, wind, solids=None):
         air = scene.air
         self.shape = grid_shape(scene)
         self.size = tuple(float(s) for s in scene.domain.size)
@@ -61,7 +62,8 @@ class GridAir:
         self.fluid = Fluid(self.shape, self.size, self.periodic, viscosity=float(air.kinematic_viscosity),
                            advection=air.advection, tolerance=float(air.tolerance),
                            max_iterations=int(air.max_iterations), slip=air.slip,
-                           moving_solids=self.n_movers > 0, solids=bool(self.boxes) or self.n_movers > 0)
+                           moving_solids=self.n_movers > 0,
+                           solids=bool(self.boxes) or self.n_movers > 0 or solids is not None)
         self.h = tuple(float(x) for x in self.fluid.h)
         self.wind = wind
         self.has_wind = wind is not None and wind.n > 0
@@ -79,6 +81,10 @@ class GridAir:
         self.mover_radius = tuple(max(float(m.radius), 0.5 * min(self.h)) for m in scene.movers)
         self.mover_reach = tuple(float(m.radius) + cd for m in scene.movers)
         solid = np.where(fixed, BUILDING, FLUID).astype(np.int32)
+        if solids is not None:    # cells whose centre lies in a mesh building or under the terrain
+            idx = np.stack(np.meshgrid(*[np.arange(n) for n in self.shape], indexing="ij"), -1).reshape(-1, 3)
+            inside = solids.solid((idx + 0.5) * np.asarray(self.h)).reshape(self.shape)
+            solid[(solid == FLUID) & inside] = GROUND
         solid_vel = np.zeros(self.shape + (3,))
         if self.n_movers:
             self.paths = Paths(scene.movers)
@@ -128,7 +134,8 @@ class GridAir:
     def blocked(self, p):
         """Whether a flake at p collides: in a solid cell, in a building box grown by the collision
         distance, or within a mover's radius plus the collision distance of its centre."""
-        hit = self.fluid.solid[self.cell_of(p)] != FLUID
+        s = self.fluid.solid[self.cell_of(p)]
+        hit = s != FLUID and s != GROUND
         for k in ti.static(range(len(self.boxes))):
             lo, hi = ti.static(self.boxes[k])
             inside = True

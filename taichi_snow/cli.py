@@ -121,10 +121,16 @@ def check_flags(args):
         v = getattr(args, name, None)
         if v is not None and not (v > 0 and v <= hi and math.isfinite(v)):
             raise FlagError(flag, f"must be a number > 0{'' if hi == math.inf else f' and <= {hi:g}'}, got {v}")
-    for flag, name, exts in (("--cover-out", "cover_out", (".png", ".npy")), ("--cover-plot", "cover_plot", (".png",))):
+    for flag, name, exts in (("--cover-out", "cover_out", (".png", ".npy")), ("--cover-plot", "cover_plot", (".png",)),
+                             ("--cover-obj", "cover_obj", (".obj",))):
         v = getattr(args, name, None)
         if v and Path(v).suffix.lower() not in exts:
             raise FlagError(flag, f"{v}: must end in {' or '.join(exts)}")
+    if getattr(args, "export_air", False):
+        if not getattr(args, "export", None):
+            raise FlagError("--export-air", "needs --export DIR --format usd")
+        if args.format != "usd":
+            raise FlagError("--export-air", f"only with --format usd (--format {args.format} always holds the air)")
     if getattr(args, "video", None):
         from .render import VIDEO_EXTS
         if Path(args.video).suffix.lower() not in VIDEO_EXTS:
@@ -273,9 +279,43 @@ def _advance(sim, steps, show):
 
 
 def _check_cover_flags(args, scene):
-    for flag, name in (("--cover-out", "cover_out"), ("--cover-plot", "cover_plot")):
+    for flag, name in (("--cover-out", "cover_out"), ("--cover-plot", "cover_plot"), ("--cover-obj", "cover_obj")):
         if getattr(args, name, None) and scene.cover is None:
             raise FlagError(flag, f"the scene {scene.name!r} has no snow cover (add a `cover:` section)")
+
+
+def _usd_path(args, scene) -> str:
+    return str(Path(args.export) / f"{scene.name}.usd")
+
+
+def _export(sim, args):
+    """Run --steps with --export: a frame at the start, every --every steps and at the end; PLY or
+    NPZ files as they come, or one USD stage saved at the end (also when the run stops early, e.g.
+    diverged: then it holds the frames before the failing step)."""
+    start = sim.steps_done
+    if args.format == "usd":
+        from .export_usd import UsdWriter
+        writer = UsdWriter(_usd_path(args, sim.scene), sim.scene, sim.dt, export_air=args.export_air)
+        emit = writer.add_frame
+    else:
+        from .export import write_frame
+        writer = None
+        emit = lambda step, snap: write_frame(snap, args.export, step, args.format)   # noqa: E731
+    try:
+        emit(start, sim.snapshot())
+        for k in range(1, args.steps + 1):
+            sim.step(1)
+            if k % args.every == 0 or k == args.steps:
+                emit(start + k, sim.snapshot())
+    except BaseException:
+        if writer is not None and writer.frames:
+            try:
+                writer.close()
+            except Exception:       # the run's own error is the one to report
+                pass
+        raise
+    if writer is not None:
+        writer.close()
 
 
 def cmd_simulate(args) -> int:
@@ -288,28 +328,28 @@ def cmd_simulate(args) -> int:
         _check_cover_flags(args, scene)
         from .simulation import Simulation
         sim = Simulation(scene, arch=args.arch, seed=args.seed, precision=precision)
+    usd = None
     with sim:
         if args.export:
-            from .export import write_frame
-            start = sim.steps_done
-            write_frame(sim.snapshot(), args.export, start, args.format)
-            for k in range(1, args.steps + 1):
-                sim.step(1)
-                if k % args.every == 0 or k == args.steps:
-                    write_frame(sim.snapshot(), args.export, start + k, args.format)
+            _export(sim, args)
         else:
             _advance(sim, args.steps, _progress(args, args.steps))
         stats = sim.stats()
+        if args.export and args.format == "usd":
+            usd = _usd_path(args, scene)
         if args.out:
             Path(args.out).parent.mkdir(parents=True, exist_ok=True)
             sim.save(args.out)
-        if args.cover_out or args.cover_plot:
+        if args.cover_out or args.cover_plot or args.cover_obj:
             from .cover import maps
             snap = sim.snapshot()
             if args.cover_out:
                 maps.write_height(args.cover_out, snap["cover_depth"])
             if args.cover_plot:
                 maps.plot_depth(args.cover_plot, snap, scene, sim.cover.open)
+            if args.cover_obj:
+                from .export_usd import write_cover_obj
+                write_cover_obj(args.cover_obj, snap, scene)
     if args.json:
         print(json.dumps(stats))
     else:
@@ -329,6 +369,10 @@ def cmd_simulate(args) -> int:
                   f"{stats['snow_deposited']} flakes settled")
         if args.out:
             print(f"wrote checkpoint {args.out}")
+        if usd:
+            print(f"wrote {usd}")
+        if args.cover_obj:
+            print(f"wrote {args.cover_obj}")
     if not stats["finite"]:
         print(f"{scene.name}: the state is not finite", file=sys.stderr)
         return EXIT_DIVERGED
@@ -516,11 +560,15 @@ def build_parser() -> argparse.ArgumentParser:
     threads_flag(s)
     tuning(s)
     s.add_argument("--export", metavar="DIR", help="write particle frames (kind, velocity) to DIR")
-    s.add_argument("--format", choices=["ply", "npz"], default="ply")
+    s.add_argument("--format", choices=["ply", "npz", "usd"], default="ply",
+                   help="ply, npz: files per frame; usd: one stage DIR/<scene>.usd (README: USD export)")
     s.add_argument("--every", type=int, default=1, help="export every K steps")
+    s.add_argument("--export-air", action="store_true", help="usd: add the free air particles (/World/Air)")
     s.add_argument("--cover-out", metavar="F.png|F.npy", help="write the cover's height map at the end "
                    "(16-bit PNG in mm, or NumPy metres; rows along z)")
     s.add_argument("--cover-plot", metavar="F.png", help="draw the ground's snow over the open-ground mean (h/h0)")
+    s.add_argument("--cover-obj", metavar="F.obj", help="write the cover's surface at the end as an OBJ mesh "
+                   "(each column's base + depth at its centre)")
 
     r = command("run", cmd_run)
     r.add_argument("scene", nargs="?", default=data.DEFAULT_SCENE, help=SCENE_HELP + f"; default {data.DEFAULT_SCENE}")

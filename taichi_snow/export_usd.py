@@ -107,6 +107,9 @@ class UsdWriter:
         self.size = np.asarray(scene.domain.size, float)
         self.steps = []
         self._closed = False
+        folder = os.path.dirname(self.path)
+        if folder:
+            os.makedirs(folder, exist_ok=True)     # here, so that a path that cannot be written fails first
         self.stage = stage = Usd.Stage.CreateInMemory()
         UsdGeom.SetStageUpAxis(stage, UsdGeom.Tokens.y)
         UsdGeom.SetStageMetersPerUnit(stage, 1.0)
@@ -231,11 +234,8 @@ class UsdWriter:
         return len(self.steps)
 
     def close(self):
-        """Write the stage to `path` (its folder made if needed); later calls do nothing. Returns the path."""
+        """Write the stage to `path`; later calls do nothing. Returns the path."""
         if not self._closed:
-            folder = os.path.dirname(self.path)
-            if folder:
-                os.makedirs(folder, exist_ok=True)
             if not self.stage.GetRootLayer().Export(self.path):
                 raise OSError(f"{self.path}: USD could not write the stage")
             self._closed = True

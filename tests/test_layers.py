@@ -8,7 +8,8 @@ from conftest import ROOT
 PACKAGE = "taichi_snow"
 # The layers above the physics: nothing outside them may import them.
 UPPER = ("cli", "__main__", "app", "bench", "render",
-         "canvas", "ggui_view", "camera", "export")     # the last four: rendering, until it moves into render/
+         "canvas", "ggui_view", "camera", "export",      # these four: rendering, until it moves into render/
+         "export_usd")                                   # the USD stage: the renderers' palette, the scene's camera
 
 
 def modules(root):

@@ -175,7 +175,7 @@ def _solid_particles(pos, kind, solids):
     holding no lattice point gets one at its centre of volume), and air under the terrain becomes
     part of the ground (LAYER)."""
     free = kind == FREE
-    inside = free & (solids.distance(pos) < 0.0)
+    inside = free & solids.solid(pos) & (pos[:, 1] >= solids.ground(pos[:, 0], pos[:, 2]))
     kind = kind.copy()
     kind[inside] = SOLID
     extra = []
@@ -203,7 +203,7 @@ def initial_snow(scene, rng, solids=None) -> np.ndarray:
         for lo_b, hi_b in scene.boxes():
             bad |= _inside(pts, lo_b, hi_b)
         if solids is not None:
-            bad |= solids.solid(pts)
+            bad |= solids.blocked(pts)
         if not bad.any():
             break
         pts[bad] = lo + rng.random((int(bad.sum()), 3)) * (hi - lo)

@@ -27,8 +27,11 @@ weights (whole quanta; the rounding stays in the column it landed in), and it re
 
 `settle`, a phase after the snow's, lets snow slide: where a column's surface stands above a
 neighbour's by more than tan(repose) x the distance between them, an eighth of the excess moves
-to it each substep (the drop counted at most as deep as the column's snow, so a roof's edge sheds
-only what piles steeper than repose over it). Moves are whole quanta, gathered, so mass stays exact.
+to it each substep. Over an edge (bases more than tan(70 degrees) x the distance apart: a box's
+or a house's eave) the drop is counted at most as deep as the column's snow, so a roof's edge
+sheds only what piles steeper than repose over it; on a slope (a pitched roof, the terrain) the
+base's own slope counts, so a roof steeper than repose sheds all its snow. Moves are whole quanta,
+gathered, so mass stays exact.
 """
 import math
 
@@ -44,6 +47,7 @@ NONE, TOP, LOW = 0, 1, 2   # where a flake touched down: nowhere, a column's top
 SETTLE_SHARE = 0.125   # of the excess over the angle of repose moved per substep and neighbour
 FACE_GAP = 1e-4        # m: a flake put back on a box's face stands this far outside it
 SAME_SURFACE = 1.0     # a neighbour whose base differs by more than this many cells is another surface
+EDGE_SLOPE = math.tan(math.radians(70.0))   # a drop steeper than this between columns' bases is an edge
 ROOF_EPS = 1e-3        # m: a column is a roof where its base stands this much above its ground
 UPWARD = 0.2           # a mesh surface whose normal's y passes this faces up: snow lands on it
 COLUMN_NS = 20         # per column and pass, for choosing serial loops
@@ -266,8 +270,11 @@ class Cover:
                 for d in ti.static(range(4)):
                     di, dk = ti.static(NEIGHBOURS[d])
                     n, ok = self.neighbour(c, di, dk)
-                    reach = ti.static(self.slope * (self.cell[0] if di else self.cell[1]))
-                    excess = ti.min(h - self.surface(n), depth) - reach
+                    dist = ti.static(self.cell[0] if di else self.cell[1])
+                    drop = h - self.surface(n)
+                    if self.base[c] - self.base[n] > ti.static(EDGE_SLOPE * dist):   # an edge, not a slope
+                        drop = ti.min(drop, depth)
+                    excess = drop - ti.static(self.slope * dist)
                     if ok and excess > 0.0:
                         want[d] = ti.cast(ti.floor(SETTLE_SHARE * excess / self.dq), ti.i32)
                 total = want.sum()

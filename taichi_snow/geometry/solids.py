@@ -120,28 +120,45 @@ class Solids:
         return terrains.height_at(self.heights, self.size, x, z)
 
     def solid(self, p) -> np.ndarray:
-        """True where points p (n, 3) lie in a mesh building or under the terrain."""
+        """True where points p (n, 3) lie in a mesh building (exactly: trimesh's containment, not the
+        conservative distance the snow meets) or under the terrain: the air's fixed particles and
+        solid cells."""
+        p = np.atleast_2d(np.asarray(p, float))
+        out = p[:, 1] < self.ground(p[:, 0], p[:, 2])
+        for _, m in self.placed:
+            near = np.flatnonzero(np.all((p >= m.bounds[0]) & (p <= m.bounds[1]), axis=1) & ~out)
+            if len(near):
+                out[near] = m.contains(p[near])
+        return out
+
+    def blocked(self, p) -> np.ndarray:
+        """True where a flake at p (n, 3) would be in a mesh (the conservative distance it meets) or
+        under the terrain."""
         p = np.atleast_2d(np.asarray(p, float))
         return (self.distance(p) < 0.0) | (p[:, 1] < self.ground(p[:, 0], p[:, 2]))
 
     def tops(self, x, z) -> np.ndarray:
-        """The height of the highest mesh surface over each point (x, z): the distance's zero
-        crossing above the highest solid voxel of the nearest voxel column, or -inf where no mesh
-        stands over it."""
+        """The height of the highest mesh surface over each point (x, z): the highest zero crossing
+        of the distance (bilinear in x and z, linear in y, as the flakes meet it) along the vertical
+        through the point, or -inf where no mesh stands over it."""
         shape = np.shape(x)
         x, z = np.asarray(x, float).ravel(), np.asarray(z, float).ravel()
         out = np.full(x.shape, -np.inf)
         if self.sdf is None:
             return out.reshape(shape)
-        i = np.rint((x - self.origin[0]) / self.pitch).astype(int)
-        k = np.rint((z - self.origin[2]) / self.pitch).astype(int)
-        ok = (i >= 0) & (i < self.sdf.shape[0]) & (k >= 0) & (k < self.sdf.shape[2])
-        solid = self.sdf[i[ok], :, k[ok]] < 0.0                   # (n, ny)
+        nx, ny, nz = self.sdf.shape
+        fx, fz = (x - self.origin[0]) / self.pitch, (z - self.origin[2]) / self.pitch
+        ok = (fx >= 0) & (fx <= nx - 1) & (fz >= 0) & (fz <= nz - 1)
+        fx, fz = fx[ok], fz[ok]
+        i, k = np.minimum(np.floor(fx).astype(int), nx - 2), np.minimum(np.floor(fz).astype(int), nz - 2)
+        tx, tz = (fx - i)[:, None], (fz - k)[:, None]
+        col = ((self.sdf[i, :, k] * (1 - tx) + self.sdf[i + 1, :, k] * tx) * (1 - tz)
+               + (self.sdf[i, :, k + 1] * (1 - tx) + self.sdf[i + 1, :, k + 1] * tx) * tz)   # (n, ny)
+        solid = col < 0.0
         has = solid.any(axis=1)
-        j = self.sdf.shape[1] - 1 - np.argmax(solid[:, ::-1], axis=1)
-        col = self.sdf[i[ok], :, k[ok]].astype(np.float64)
+        j = ny - 1 - np.argmax(solid[:, ::-1], axis=1)
         n = np.arange(len(j))
-        below, above = col[n, j], col[n, np.minimum(j + 1, col.shape[1] - 1)]   # < 0, >= 0 (PAD free voxels)
+        below, above = col[n, j], col[n, np.minimum(j + 1, ny - 1)]      # < 0, >= 0 (PAD free voxels)
         h = self.origin[1] + (j + below / np.minimum(below - above, -1e-12)) * self.pitch
         sel = np.flatnonzero(ok)
         out[sel[has]] = h[has]

@@ -122,3 +122,26 @@ def test_a_pitched_roof_takes_snow_where_it_faces_up_and_sheds_it_past_repose(tm
         assert top[low_roof].mean() == pytest.approx(h0, rel=0.3)
         assert top[steep_roof].mean() < 0.2 * h0
         assert sim.stats()["cover_mass_error"] == 0.0
+
+
+def test_the_lee_of_a_hill_is_sheltered(tmp_path):
+    """Wind over a 6 m ridge across the domain (grid air, the accuracy reference): the lowest fluid
+    cells over the lee slope are far calmer than the open ground upwind and than the windward slope,
+    and the crest is faster than the open ground (the flow speeds up over it)."""
+    u = (np.arange(48) + 0.5) / 48
+    ridge = np.exp(-((np.meshgrid(u, np.arange(16))[0] - 0.33) / 0.07) ** 2)   # crest at x = 16 m
+    iio.imwrite(tmp_path / "ridge.png", np.rint(65535 * ridge).astype(np.uint16))
+    (tmp_path / "ridge.yaml").write_text(
+        "name: ridge\ndomain: {cells: [24, 8, 8], spacing: 2.0}\nair: {model: grid, advection: maccormack}\n"
+        "snow: {count: 0}\nterrain: {heightmap: ridge.png, height: 6.0}\n"
+        "wind:\n  - {type: global, velocity: [5.0, 0, 0], relax: 2.0, fraction: 1.0}\n")
+    with Simulation(Scene.load(tmp_path / "ridge.yaml")) as sim:
+        sim.step(160)
+        snap = sim.snapshot()
+    v, solid = snap["grid_vel"], snap["grid_solid"]
+    low = np.argmax(~solid[:, :, 0], axis=1)                 # the lowest fluid cell of each x column
+    assert low.max() >= 2 and low[0] == 0                    # the ridge stands 3 cells high, the open ground is flat
+    speed = np.array([v[i, low[i], :, 0].mean() for i in range(v.shape[0])])     # along the wind, cell i at x = 2i + 1
+    open_ground, windward, crest, lee = speed[0:3].mean(), speed[5:7].mean(), speed[7:9].max(), speed[9:12].mean()
+    assert lee < 0.3 * open_ground and lee < 0.5 * windward, np.round(speed, 2)
+    assert crest > open_ground, np.round(speed, 2)

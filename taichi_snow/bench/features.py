@@ -4,6 +4,8 @@ The base is the calm lattice (no wind, no reaction, no solids); each row adds on
 A feature that is off is compiled out, so the base pays nothing for it.
 """
 import json
+import tempfile
+import time
 from pathlib import Path
 
 from ..scene import Scene
@@ -46,6 +48,35 @@ VARIANTS += [("+ cover", {"cover": COVER}),
              ("1M flakes on a grid, global wind, cover with erosion", {"air": {"model": "grid"},
                                                                       "snow": {"count": 1_000_000},
                                                                       "wind": WINDY, "cover": EROSION})]
+# A building as a mesh against the same block as a box (issue 12's target: within 1.2x), on both
+# air models; the mesh is the box's own triangles (trimesh), written when the run starts
+BLOCK = {"min": [24, 0, 16], "max": [28, 20, 36]}
+BLOCK_OBJ = str(Path(tempfile.gettempdir()) / "taichi_snow_bench_block.obj")
+VARIANTS += [("+ building as a mesh (the same block)", {"buildings": [{"mesh": BLOCK_OBJ}]}),
+             ("grid air, building", {"air": {"model": "grid"}, "buildings": [{"box": BLOCK}]}),
+             ("grid air, building as a mesh", {"air": {"model": "grid"}, "buildings": [{"mesh": BLOCK_OBJ}]})]
+
+
+def write_block():
+    from ..geometry.surfaces import box_mesh
+    box_mesh(BLOCK["min"], BLOCK["max"]).export(BLOCK_OBJ)
+
+
+def village_load_seconds(repeats=3) -> float:
+    """Seconds to load the village scene (reading and checking its meshes and hills) and to voxelize
+    it into the signed distance the snow meets (the median of `repeats`, caches cleared)."""
+    import statistics
+
+    from .. import data
+    from ..geometry import mesh
+    from ..geometry.solids import Solids
+    out = []
+    for _ in range(repeats):
+        mesh._load.cache_clear()
+        t0 = time.perf_counter()
+        Solids.build(Scene.load(data.scene_path("village")))
+        out.append(time.perf_counter() - t0)
+    return statistics.median(out)
 
 
 def run(json_path=None, md_path=None, say=print, repeats=9, steps=40):
@@ -55,6 +86,9 @@ def run(json_path=None, md_path=None, say=print, repeats=9, steps=40):
     import time
 
     import taichi as ti
+    write_block()
+    load_s = village_load_seconds()
+    say(f"features: the village loaded and voxelized in {load_s:.2f} s")
     sims = []
     for name, extra in VARIANTS:
         d = {**BASE, **{k: ({**BASE.get(k, {}), **v} if isinstance(v, dict) else v) for k, v in extra.items()}}
@@ -80,9 +114,11 @@ def run(json_path=None, md_path=None, say=print, repeats=9, steps=40):
     for r in rows:
         lines.append(f"| {r['variant']} | {r['ms_per_step']:.3f} | {r['ms_per_step'] / base:.2f}x | "
                      f"{', '.join(r['features'])} |")
+    lines += ["", f"The village (scenes/village.yaml: three mesh houses on a heightmap) loads, is checked and is "
+              f"voxelized in {load_s:.2f} s (median of 3)."]
     table = "\n".join(lines) + "\n"
     if json_path:
-        Path(json_path).write_text(json.dumps({"machine": machine(), "rows": rows}, indent=1))
+        Path(json_path).write_text(json.dumps({"machine": machine(), "rows": rows, "village_load_s": load_s}, indent=1))
     if md_path:
         Path(md_path).write_text(table)
     return rows, table

@@ -26,6 +26,21 @@ def write_height(path, depth) -> Path:
     return path
 
 
+def mesh_outlines(scene) -> list:
+    """The footprint of each mesh building seen from above: the convex hull of its placed vertices
+    in x-z, (k, 2) each (scipy)."""
+    if not scene.has_meshes:
+        return []
+    from scipy.spatial import ConvexHull
+
+    from ..geometry.solids import placed_meshes
+    out = []
+    for _, m in placed_meshes(scene):
+        xz = m.vertices[:, [0, 2]]
+        out.append(xz[ConvexHull(xz).vertices])
+    return out
+
+
 def open_mean(snap, open_columns) -> float:
     """h0: the mean depth over open ground (columns with nothing built above)."""
     top = snap["cover_depth"]
@@ -38,7 +53,7 @@ def plot_depth(path, snap, scene, open_columns) -> Path:
     import matplotlib
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
-    from matplotlib.patches import Rectangle
+    from matplotlib.patches import Polygon, Rectangle
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
     size = scene.domain.size
@@ -49,6 +64,8 @@ def plot_depth(path, snap, scene, open_columns) -> Path:
                    vmin=0.0, vmax=max(2.0, float(np.percentile(ratio, 99))), interpolation="nearest")
     for lo, hi in scene.boxes():
         ax.add_patch(Rectangle((lo[0], lo[2]), hi[0] - lo[0], hi[2] - lo[2], fill=False, ec="white", lw=1.5))
+    for outline in mesh_outlines(scene):
+        ax.add_patch(Polygon(outline, closed=True, fill=False, ec="white", lw=1.5))
     fig.colorbar(im, ax=ax, label="h / h0 (snow depth over the open-ground mean)")
     ax.set_xlabel("x (m)")
     ax.set_ylabel("z (m)")

@@ -1,10 +1,13 @@
 """A scene's mesh buildings and terrain as the simulation meets them, in NumPy.
 
 - `sdf`: the signed distance (metres, negative inside) to the union of the mesh buildings, on a
-  grid of `pitch` over their bounding box (PAD voxels more on each side), from the meshes'
-  voxels by exact Euclidean distance transforms (scipy). A voxel is solid where the mesh's surface
-  passes through it or it lies inside, so the zero level stands at most a voxel outside the true
-  surface: a flake kept where the distance is positive is outside the mesh.
+  grid of `pitch` over their bounding box (PAD voxels more on each side). Far from the surface it
+  comes from the meshes' voxels by Euclidean distance transforms (scipy); within BAND voxels of
+  the surface it is the exact distance to the triangles (trimesh), less MARGIN pitches, so that
+  the trilinear distance the flakes meet stays negative a little outside the true surface (a
+  trilinear blend of exact distances overshoots near a convex edge by up to half a pitch:
+  measured 0.45 at a 90-degree ridge turned 20 degrees to the grid): a flake kept where it is positive is outside the mesh, and the surface it meets is smooth, not
+  the voxels' staircase.
 - `heights`: the terrain's height grid (terrain.py), or None for flat ground at y = 0.
 
 The pitch is the snow's collision resolution: a quarter of the air's spacing, or the collision
@@ -20,6 +23,8 @@ from . import mesh as meshes
 from . import terrain as terrains
 
 PAD = 3          # voxels of free space around the meshes' box in the distance grid
+BAND = 3         # voxels from the surface where the distance is the exact one
+MARGIN = 0.6     # pitches: the exact distance is lowered by this (conservative near convex edges)
 FAR = 1e6        # the distance reported outside the grid (m): far from every mesh
 
 
@@ -64,6 +69,24 @@ def union_bounds(placed):
     return lo, hi
 
 
+def exact_band(sdf, origin, pitch, placed):
+    """The voxel distance with its values within BAND voxels of the surface replaced by the exact
+    signed distance to the union of the meshes, less MARGIN pitches."""
+    import trimesh
+    idx = np.argwhere(np.abs(sdf) <= BAND * pitch)
+    pts = origin + idx * pitch
+    exact = np.full(len(pts), np.inf)
+    reach = (BAND + 1) * pitch
+    for _, m in placed:
+        near = np.flatnonzero(np.all((pts >= m.bounds[0] - reach) & (pts <= m.bounds[1] + reach), axis=1))
+        if len(near):   # trimesh: positive inside
+            exact[near] = np.minimum(exact[near], -trimesh.proximity.signed_distance(m, pts[near]))
+    ok = np.isfinite(exact)
+    out = sdf.copy()
+    out[tuple(idx[ok].T)] = exact[ok] - MARGIN * pitch
+    return out
+
+
 @dataclass
 class Solids:
     size: np.ndarray
@@ -93,8 +116,9 @@ class Solids:
                 occ[at[0]:end[0], at[1]:end[1], at[2]:end[2]] |= v[:end[0] - at[0], :end[1] - at[1], :end[2] - at[2]]
             out = ndimage.distance_transform_edt(~occ) * pitch
             inn = ndimage.distance_transform_edt(occ) * pitch
-            sdf = np.where(occ, -(inn - 0.5 * pitch), out - 0.5 * pitch).astype(np.float32)
+            sdf = np.where(occ, -(inn - 0.5 * pitch), out - 0.5 * pitch)
             origin = base.astype(np.float64) * pitch
+            sdf = exact_band(sdf, origin, pitch, placed).astype(np.float32)
         return cls(size, pitch, origin, sdf, terrain_heights(scene, size), placed)
 
     @property

@@ -4,7 +4,7 @@ seed: 5
 time:   {dt: 0.041667}
 domain: {cells: [24, 12, 24], spacing: 2.0, sides: periodic, fixed_layers: [bottom, top]}
 air:    {model: grid, cell: 2.0, advection: maccormack}
-snow:   {count: 30000, fall_speed: 1.0, reaction: 0.02}
+snow:   {count: 30000, fall_speed: 1.0, reaction: 0.02, collision_distance: 0.25}   # the snow meets the meshes at 0.25 m
 wind:
   - {type: global, velocity: [3.5, 0, 1.0], relax: 4.0, fraction: 1.0, gust: {period: 6.0, amplitude: 0.5}}
 terrain: {heightmap: village/hills.png, height: 3.0}           # made by tools/make_village.py

@@ -109,10 +109,13 @@ class Simulation:
                     from .cover.erosion import Erosion
                     self.erosion = Erosion(scene, self.cover, self.grid if cfg.grid else self.air, cfg.grid,
                                            scene.snow.count)
+                    self.cover.attach(self.erosion)
             self.snow = Snow(scene, self.layout, self.grid if cfg.grid else self.air, cfg, self.cover, self.erosion,
                              self.solid_field)
             self.watchdog_every = int(watchdog_every)
             self.watchdog = Watchdog(self) if self.watchdog_every > 0 else None
+        if self.cover is not None:
+            self.cover.freeze()              # the first substep's landing surfaces
         self.phases = phases(self)
         self._step = Step(self.phases)
         self.steps_done = 0

@@ -167,8 +167,6 @@ class Snow:
             self.rate_dt[None] = ti.Vector([self.b[None] * dt, self.alpha_b[None] * self.b[None] * dt])
             if ti.static(self.on_grid):   # k = b sigma is the same for every flake: its exp once
                 self.grid_drag[None] = self.exact_drag(self.b[None] * self.sigma, self.rate_dt[None][0] * self.sigma, dt)
-        if ti.static(self.covers):      # the surfaces the flakes land on this substep
-            self.cover.freeze()
         if ti.static(self.sums_reaction):
             self.sums.run(self.count, self.flake, sub, dt)
         else:

@@ -42,12 +42,11 @@ def phases(sim) -> list:
     if cfg.has_snow:
         out.append(Phase("snow", "snow", snow.advance,
                          "(2.11) u += dt (sum_j -b (u - u_j) w2 + g), (2.12) r += u dt; the sums of (2.13)"))
-        if sim.cover is not None and sim.cover.slides:
-            out.append(Phase("settle", "cover", sim.cover.settle,
-                             "the cover: snow steeper than its angle of repose slides downhill (cover/surface.py)"))
-        if sim.erosion is not None:
-            out.append(Phase("erode", "cover", sim.erosion.erode,
-                             "the cover: the near-surface wind lifts it above the threshold (cover/erosion.py)"))
+        if sim.cover is not None:
+            out.append(Phase("cover", "cover", sim.cover.update,
+                             "the cover: snow steeper than its angle of repose slides downhill, the near-surface "
+                             "wind lifts it above the threshold, the surfaces' level for the next landings "
+                             "(cover/surface.py, erosion.py)"))
         if snow.sums_reaction:
             out.append(Phase("reaction", "reaction", snow.reaction,
                              "(2.13) f_j = sum_i -alpha_b b (u_j - u_i) w2, applied in the next substep"))

@@ -172,7 +172,7 @@ def test_sliding_reaches_the_angle_of_repose_and_spills_off_the_roof():
     c.top.from_numpy(top)
     total = c.quanta_held()
     for _ in range(1500):
-        sim.run_phase("settle")
+        sim.run_phase("cover")
     top = c.top.to_numpy().astype(float) * c.dq
     h = top + sim.snapshot()["cover_base"]
     tan = math.tan(math.radians(40.0))
@@ -187,7 +187,7 @@ def test_sliding_reaches_the_angle_of_repose_and_spills_off_the_roof():
 
 def test_no_sliding_at_90_degrees():
     sim = settle_sim(repose=90.0)
-    assert sim.cover.flow is None and "settle" not in [p.name for p in sim.phases]
+    assert sim.cover.flow is None and not sim.cover.slides
     sim.close()
 
 

@@ -61,7 +61,7 @@ def test_erosion_flux_is_the_tominaga_law_of_the_near_surface_wind(model):
 
     def erode(n):
         for _ in range(n):
-            sim.run_phase("erode", dt=dt)
+            sim.run_phase("cover", dt=dt)
             sim.substeps_taken += 1          # the rounding's random stream follows the substeps
     erode(40)
     assert np.allclose(e.wind.to_numpy(), WIND, rtol=1e-5)
@@ -88,7 +88,7 @@ def test_calm_air_lifts_nothing():
     c = sim.cover
     c.top.from_numpy(np.full(c.shape, 1000, np.int32))
     for _ in range(20):
-        sim.run_phase("erode", dt=0.05)
+        sim.run_phase("cover", dt=0.05)
     assert np.all(c.top.to_numpy() == 1000) and np.all(sim.erosion.lifted.to_numpy() == 0)
     sim.close()
 
@@ -124,6 +124,7 @@ def test_mass_is_conserved_exactly_while_the_wind_moves_the_snow(model):
     c = sim.cover
     laid = np.full(c.shape, int(0.02 / c.dq), np.int32)
     c.top.from_numpy(laid)
+    c.freeze()                                          # the landings see the laid cover
     sim.step(120)
     st, b = sim.stats(), sim.cover_balance()
     assert st["snow_eroded"] > 0 and st["snow_blown"] > 0 and st["snow_deposited"] > 0
@@ -145,6 +146,7 @@ def test_wind_above_the_threshold_lowers_the_cover_upwind_and_carries_it_downwin
     d0 = 0.05
     laid = np.where(c.open, int(d0 / c.dq), 0).astype(np.int32)
     c.top.from_numpy(laid)
+    c.freeze()                                          # the landings see the laid cover
     sim.step(480)                                       # 20 s: 20 minutes of snowfall
     top = sim.snapshot()["cover_depth"]
     x = (np.arange(c.shape[0]) + 0.5) * c.cell[0]
@@ -166,6 +168,7 @@ def test_a_checkpoint_carries_the_cover_and_the_flakes_loads(tmp_path):
     erosion on (the lifted store, the shares due and each flake's load travel in the checkpoint)."""
     straight = Simulation(open_field("particles", count=500, rate=7e-2))
     straight.cover.top.from_numpy(np.full(straight.cover.shape, 3000, np.int32))
+    straight.cover.freeze()
     straight.step(20)
     path = tmp_path / "cover.npz"
     straight.save(path)

@@ -141,13 +141,12 @@ class Erosion:
         return U
 
     @ti.func
-    def erode(self, t, dt, sub, step):
-        ti.loop_config(serialize=self.serial)
-        for i, k in ti.ndrange(*self.cover.shape):
-            c = ti.Vector([i, k])
-            if sub % ERODE_EVERY == 0:
-                self.lift(c, i * self.cover.shape[1] + k, sub, dt * ERODE_EVERY)
-            self.hand_over(c)
+    def column(self, c, flat, sub, dt):
+        """Column c's part of the cover's phase (Cover.update): every ERODE_EVERY substeps its wind
+        read and ERODE_EVERY x dt of erosion; every substep the hand-over of its lifted snow."""
+        if sub % ERODE_EVERY == 0:
+            self.lift(c, flat, sub, dt * ERODE_EVERY)
+        self.hand_over(c)
 
     @ti.func
     def lift(self, c, flat, sub, dt):

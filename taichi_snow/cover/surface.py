@@ -8,8 +8,8 @@ the height of the top surface, `ground` the terrain's at the column's centre (ge
 ground); a column is a roof where its base stands above its ground. On open terrain the snow's
 surface within a column follows the terrain's slope (its height at the flake, not at the centre).
 
-Before the flakes move, `freeze` copies the surfaces' heights into `level`: the flakes of a substep
-land on the surfaces as they stood at its start, so no landing depends on another flake's deposit
+The flakes of a substep land on the surfaces as they stood at its start (`level`, written for each
+column at the end of the cover's phase, and by `freeze` when the cover is built or laid), so no landing depends on another flake's deposit
 (which would depend on the order the threads run in). A flake (Snow.flake) calls `touch` after its
 move, which says where it touched down:
   - inside a box, having come from above its top: it lands on the roof;
@@ -25,7 +25,7 @@ A flake that settles (all of them, without erosion: cover/erosion.py decides oth
 `deposit`: its load is spread over the four nearest columns on the same surface with the bilinear
 weights (whole quanta; the rounding stays in the column it landed in), and it respawns.
 
-`settle`, a phase after the snow's, lets snow slide: where a column's surface stands above a
+`update`, the cover's phase after the snow's, lets snow slide: where a column's surface stands above a
 neighbour's by more than tan(repose) x the distance between them, an eighth of the excess moves
 to it each substep. Over an edge (bases more than tan(70 degrees) x the distance apart: a box's
 or a house's eave) the drop is counted at most as deep as the column's snow, so a roof's edge
@@ -95,6 +95,8 @@ class Cover:
         # the substep go to `top` and `low` meanwhile, so no flake's landing depends on another's
         # (that would depend on the order the threads run them in)
         self.level = runtime.vector(2, float, self.shape)
+        self.erosion = None       # the wind lifting the cover (cover/erosion.py), set by attach()
+        self.erodes = False
         fill(self.base, base)
         if self.terrain:
             fill(self.ground, ground)
@@ -146,15 +148,18 @@ class Cover:
         return self.base[c] + ti.cast(self.top[c], float) * self.dq
 
     @ti.func
+    def freeze_column(self, c):
+        """level = the heights of column c's top surface and of the snow under its roof."""
+        low = self.ground_of(c)
+        if ti.static(self.roofed):
+            low += ti.cast(self.low[c], float) * self.dq
+        self.level[c] = ti.Vector([self.surface(c), low])
+
+    @ti.kernel
     def freeze(self):
-        """level = the heights of the top surface and of the snow under the roof, before the flakes move."""
-        ti.loop_config(serialize=self.serial)
+        """Every column's level: once, when the cover is built (then the cover's phase keeps it)."""
         for i, k in ti.ndrange(*self.shape):
-            c = ti.Vector([i, k])
-            low = self.ground_of(c)
-            if ti.static(self.roofed):
-                low += ti.cast(self.low[c], float) * self.dq
-            self.level[c] = ti.Vector([self.surface(c), low])
+            self.freeze_column(ti.Vector([i, k]))
 
     # -- a flake's touch ---------------------------------------------------------------------
     @ti.func
@@ -257,9 +262,12 @@ class Cover:
 
     # -- sliding: a phase of (t, dt, sub, step) ------------------------------------------------
     @ti.func
-    def settle(self, t, dt, sub, step):
-        """Snow above the angle of repose moves downhill: the flows out of every column first, then
-        each column gathers what its neighbours send it (no atomics; whole quanta)."""
+    def update(self, t, dt, sub, step):
+        """The cover's phase, after the flakes': snow above the angle of repose moves downhill (the
+        flows out of every column first, then each column gathers what its neighbours send it: no
+        atomics, whole quanta); then, column by column, the erosion (cover/erosion.py: its own
+        column's snow only, so one loop serves both) and the surfaces' level for the next substep's
+        landings (`freeze`, fused here: nothing changes the cover between this phase and them)."""
         if ti.static(self.slides):
             ti.loop_config(serialize=self.serial)
             for i, k in ti.ndrange(*self.shape):
@@ -283,9 +291,10 @@ class Cover:
                         want[d] = ti.cast(ti.cast(want[d], ti.i64) * have // total, ti.i32)
                 for d in ti.static(range(4)):
                     self.flow[c, d] = want[d]
-            ti.loop_config(serialize=self.serial)
-            for i, k in ti.ndrange(*self.shape):
-                c = ti.Vector([i, k])
+        ti.loop_config(serialize=self.serial)
+        for i, k in ti.ndrange(*self.shape):   # per column: the gathering, the erosion, the new level
+            c = ti.Vector([i, k])
+            if ti.static(self.slides):
                 net = 0
                 for d in ti.static(range(4)):
                     di, dk = ti.static(NEIGHBOURS[d])
@@ -294,6 +303,9 @@ class Cover:
                     if ok:
                         net += self.flow[n, d ^ 1]      # the neighbour's flow toward c
                 self.top[c] += net
+            if ti.static(self.erodes):
+                self.erosion.column(c, i * self.shape[1] + k, sub, dt)
+            self.freeze_column(c)
 
     # -- readouts (NumPy) ----------------------------------------------------------------------
     def depths(self):
@@ -312,8 +324,12 @@ class Cover:
             n += int(self.low.to_numpy().astype(np.int64).sum())
         return n
 
+    def attach(self, erosion):
+        """The erosion whose per-column work runs in the cover's phase; then the first level."""
+        self.erosion, self.erodes = erosion, True
+
     def fields(self):
-        out = {"cover.top": self.top}
+        out = {"cover.top": self.top, "cover.level": self.level}
         if self.roofed:
             out["cover.low"] = self.low
         return out

@@ -1,9 +1,12 @@
 """Erosion and drift (scene key cover.erosion): the wind lifts the cover, flakes carry it downwind.
 
-The near-surface wind U of each column is read every substep `height` above its snow surface: on
-the grid air, interpolated from the faces, `height` half a cell (the lowest fluid cells' centres
-over flat ground); on the particle air, the w2-weighted mean of the free air particles within the
-snow's reach, `height` one lattice spacing (the first free layer over the ground). The friction
+The near-surface wind U is read every ERODE_EVERY substeps `height` above the snow's surface, on a
+map no finer than the air resolves (cells of the particle air's spacing or of the grid's, or the
+cover's columns where those are coarser; bilinear to each column): on the grid air, interpolated
+from the faces, `height` half a cell (the lowest fluid cells' centres over flat ground); on the
+particle air, the w2-weighted mean of the free air particles within the snow's reach, `height` one
+lattice spacing (the first free layer over the ground). Reading it per column was 4-16 readings
+of the same blur of the air per cell, and most of the cover's cost on the particle air. The friction
 velocity is taken from it by the log law over snow, u* = kappa U / ln(height / Z0), and so is the
 threshold's, from `threshold`.
 
@@ -41,6 +44,7 @@ Z0 = 1e-4           # m: the aerodynamic roughness of a snow surface
 RHO_AIR = 1.25      # kg/m^3
 CARRIERS = 4        # one flake in CARRIERS (id % CARRIERS == 0) may be lifted back into the air from the cover
 ERODE_EVERY = 4     # substeps between readings of the wind over the cover (and steps of the erosion)
+WIND_NS = 400       # per reading of the near-surface wind on the particle air (~27 candidates), for serial loops
 LIFT_STORE = 4      # flake loads that a column's lifted snow may hold, waiting for carriers
 LIFT_GAP = 1e-3     # m: a lifted flake starts this far above the snow
 SETTLE, LIFT, BLOWN = 0, 1, 2
@@ -64,6 +68,14 @@ class Erosion:
         shape = cover.shape
         self.serial = cover.serial
         self.wind = runtime.field(float, shape)          # U of each column, for the next landings
+        # U is read on a map no finer than the air resolves (the particle air's spacing, the grid's
+        # cells; the cover's columns where they are coarser) and interpolated to the columns
+        h_air = tuple(air.h[a] for a in (0, 2)) if on_grid else (float(scene.domain.spacing),) * 2
+        size = tuple(float(scene.domain.size[a]) for a in (0, 2))
+        self.map_shape = tuple(max(1, int(round(size[k] / max(cover.cell[k], h_air[k])))) for k in range(2))
+        self.map_cell = tuple(size[k] / self.map_shape[k] for k in range(2))
+        self.map_serial = runtime.serial(self.map_shape[0] * self.map_shape[1], WIND_NS)
+        self.near = runtime.field(float, self.map_shape)
         self.lifted = runtime.field(ti.i32, shape)       # quanta lifted, waiting for carriers
         self.share = runtime.field(ti.i32, shape)        # each carrier's share, from the last substep
         self.carriers = runtime.field(ti.i32, shape)     # flakes lifted from the column this substep
@@ -126,9 +138,43 @@ class Erosion:
             acc[2] += w
 
     @ti.func
-    def near_wind(self, c):
-        p = ti.Vector([(ti.cast(c[0], float) + 0.5) * self.cover.cell[0], self.cover.surface(c) + self.height,
-                       (ti.cast(c[1], float) + 0.5) * self.cover.cell[1]])
+    def read_wind(self, sub):
+        """Every ERODE_EVERY substeps, the near-surface wind U at each cell of the wind map: `height`
+        over the cover's surface at the cell's centre (a loop of its own in the cover's phase, run in
+        parallel where it is long)."""
+        ti.loop_config(serialize=self.map_serial)
+        for i, k in ti.ndrange(*self.map_shape):
+            if sub % ERODE_EVERY == 0:
+                x = (ti.cast(i, float) + 0.5) * self.map_cell[0]
+                z = (ti.cast(k, float) + 0.5) * self.map_cell[1]
+                c = self.cover.column(ti.Vector([x, 0.0, z]))
+                self.near[i, k] = self.near_wind(ti.Vector([x, self.cover.surface(c) + self.height, z]))
+
+    @ti.func
+    def map_index(self, f, k: ti.template()):
+        """Map cells i0, i1 around the fractional index f along map axis k, and the weight of i1."""
+        i0 = ti.cast(ti.floor(f), ti.i32)
+        t = f - ti.cast(i0, float)
+        i1 = i0 + 1
+        n = self.map_shape[k]
+        if ti.static(self.cover.periodic[2 * k]):
+            i0, i1 = (i0 + n) % n, (i1 + n) % n
+        else:
+            i0, i1 = ti.min(ti.max(i0, 0), n - 1), ti.min(ti.max(i1, 0), n - 1)
+        return i0, i1, t
+
+    @ti.func
+    def column_wind(self, c):
+        """U at column c's centre: bilinear on the wind map."""
+        fx = (ti.cast(c[0], float) + 0.5) * self.cover.cell[0] / self.map_cell[0] - 0.5
+        fz = (ti.cast(c[1], float) + 0.5) * self.cover.cell[1] / self.map_cell[1] - 0.5
+        i0, i1, tx = self.map_index(fx, 0)
+        k0, k1, tz = self.map_index(fz, 1)
+        return ((self.near[i0, k0] * (1.0 - tx) + self.near[i1, k0] * tx) * (1.0 - tz)
+                + (self.near[i0, k1] * (1.0 - tx) + self.near[i1, k1] * tx) * tz)
+
+    @ti.func
+    def near_wind(self, p):
         U = 0.0
         if ti.static(self.on_grid):
             v = self.air.sample(p)
@@ -151,7 +197,7 @@ class Erosion:
     @ti.func
     def lift(self, c, flat, sub, dt):
         """Column c's wind read, and dt of erosion into its lifted store."""
-        U = self.near_wind(c)
+        U = self.column_wind(c)
         self.wind[c] = U
         have = self.cover.top[c]
         if U > self.threshold and have > 0:
@@ -185,6 +231,6 @@ class Erosion:
         return int(load.sum()) + others + due + int(self.lifted.to_numpy().astype(np.int64).sum())
 
     def fields(self):
-        return {"erosion.wind": self.wind, "erosion.lifted": self.lifted, "erosion.share": self.share,
+        return {"erosion.wind": self.wind, "erosion.near": self.near, "erosion.lifted": self.lifted, "erosion.share": self.share,
                 "erosion.carriers": self.carriers, "erosion.load": self.load, "erosion.pending": self.pending,
                 "erosion.counts": self.counts}

@@ -27,7 +27,7 @@ weights (whole quanta; the rounding stays in the column it landed in), and it re
 
 `update`, the cover's phase after the snow's, lets snow slide: where a column's surface stands above a
 neighbour's by more than tan(repose) x the distance between them, an eighth of the excess moves
-to it each substep. Over an edge (bases more than tan(70 degrees) x the distance apart: a box's
+to it every SLIDE_EVERY substeps. Over an edge (bases more than tan(70 degrees) x the distance apart: a box's
 or a house's eave) the drop is counted at most as deep as the column's snow, so a roof's edge
 sheds only what piles steeper than repose over it; on a slope (a pitched roof, the terrain) the
 base's own slope counts, so a roof steeper than repose sheds all its snow. Moves are whole quanta,
@@ -44,7 +44,8 @@ from ..runtime import fill
 from .budget import roofs
 
 NONE, TOP, LOW = 0, 1, 2   # where a flake touched down: nowhere, a column's top surface, the ground under a roof
-SETTLE_SHARE = 0.125   # of the excess over the angle of repose moved per substep and neighbour
+SETTLE_SHARE = 0.125   # of the excess over the angle of repose moved per sliding and neighbour
+SLIDE_EVERY = 4        # substeps between slidings (the snowfall of 4 substeps is a hair's depth)
 FACE_GAP = 1e-4        # m: a flake put back on a box's face stands this far outside it
 SAME_SURFACE = 1.0     # a neighbour whose base differs by more than this many cells is another surface
 EDGE_SLOPE = math.tan(math.radians(70.0))   # a drop steeper than this between columns' bases is an edge
@@ -268,10 +269,15 @@ class Cover:
         atomics, whole quanta); then, column by column, the erosion (cover/erosion.py: its own
         column's snow only, so one loop serves both) and the surfaces' level for the next substep's
         landings (`freeze`, fused here: nothing changes the cover between this phase and them)."""
+        if ti.static(self.erodes):
+            self.erosion.read_wind(sub)
+        slide = sub % SLIDE_EVERY == 0
         if ti.static(self.slides):
             ti.loop_config(serialize=self.serial)
             for i, k in ti.ndrange(*self.shape):
                 c = ti.Vector([i, k])
+                if not slide:
+                    continue
                 h, have = self.surface(c), self.top[c]
                 depth = ti.cast(have, float) * self.dq
                 want = ti.Vector([0, 0, 0, 0])
@@ -295,14 +301,15 @@ class Cover:
         for i, k in ti.ndrange(*self.shape):   # per column: the gathering, the erosion, the new level
             c = ti.Vector([i, k])
             if ti.static(self.slides):
-                net = 0
-                for d in ti.static(range(4)):
-                    di, dk = ti.static(NEIGHBOURS[d])
-                    n, ok = self.neighbour(c, di, dk)
-                    net -= self.flow[c, d]
-                    if ok:
-                        net += self.flow[n, d ^ 1]      # the neighbour's flow toward c
-                self.top[c] += net
+                if slide:
+                    net = 0
+                    for d in ti.static(range(4)):
+                        di, dk = ti.static(NEIGHBOURS[d])
+                        n, ok = self.neighbour(c, di, dk)
+                        net -= self.flow[c, d]
+                        if ok:
+                            net += self.flow[n, d ^ 1]      # the neighbour's flow toward c
+                    self.top[c] += net
             if ti.static(self.erodes):
                 self.erosion.column(c, i * self.shape[1] + k, sub, dt)
             self.freeze_column(c)

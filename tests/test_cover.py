@@ -63,6 +63,25 @@ def calm():
     sim.close()
 
 
+
+def test_calm_particle_air_gains_the_rate_too():
+    """On the particle air at rest (viscosity 2 keeps the lattice still), from a full sky: after the
+    column has filled (32 m at 2 m/s), 20 s of calm snowfall raise open flat ground by `rate`
+    within 10 % (measured: 2 % over), and the depth's coefficient of variation shrinks as flakes
+    land (measured 0.19 -> 0.13)."""
+    s = Scene.from_dict({"name": "calm-particles", "seed": 3, "air": {"model": "particles", "viscosity": 2.0},
+                         "snow": {"count": 6000, "fall_speed": 2.0, "initial": "column"},
+                         "cover": {"cell": 2.0, "rate": 3.0, "accelerate": 600.0}})
+    with Simulation(s) as sim:
+        sim.step(24 * 20)
+        a, t0 = sim.snapshot()["cover_depth"], sim.t
+        sim.step(24 * 20)
+        b, t1 = sim.snapshot()["cover_depth"], sim.t
+        assert sim.stats()["cover_mass_error"] == 0.0
+    rate = (b - a).mean() / (t1 - t0)
+    assert rate == pytest.approx(3.0 / 100 / 3600 * 600, rel=0.10)
+    assert b.std() / b.mean() < 0.85 * a.std() / a.mean()
+
 def test_budget_is_the_calm_flux():
     """Each flake carries rate * A * fall / (count * v), fall from the spawn box's middle (30 m)
     to the mean surface under it (the block's 6 x 6 columns at 12 m, the canopy's 8 x 8 at 8 m);

@@ -51,6 +51,46 @@ def grid_sized(cells, snow, advection="semi-lagrangian"):
     return sized(cells, snow).replace(**{"air.model": "grid", "air.advection": advection})
 
 
+# The snow cover's share of the step (issue 11, item 9: at most 10 %): the building scene with its wind,
+# without and with a cover with erosion, timed round-robin in one run, at the seed's size (particle air)
+# and at 1M flakes on the grid air
+COVER = {"cell": 1.0, "accelerate": 60.0, "erosion": {"threshold": 5.0}}
+COVER_SIZES = [("paper + cover (particle air)", (13, 8, 13), 1000, "particles"),
+               ("64x16x64 + 1M + cover (grid air)", (64, 16, 64), 1_000_000, "grid")]
+
+
+def cover_rows(sizes, arch="cpu", warm=24, repeats=7, say=print):
+    """Per size: ms/step without and with the cover (median of `repeats`, round-robin) and its share."""
+    from ..scene.model import CoverCfg, ErosionCfg
+    rows = []
+    for name, cells, snow, model in sizes:
+        bare = sized(cells, snow)
+        if model == "grid":
+            bare = bare.replace(**{"air.model": "grid"})
+        covered = bare.replace(cover=CoverCfg(cell=COVER["cell"], accelerate=COVER["accelerate"],
+                                              erosion=ErosionCfg(threshold=COVER["erosion"]["threshold"])))
+        sims = [Simulation(arch=arch, scene=bare), Simulation(arch=arch, scene=covered)]
+        steps = 8 * SORT_EVERY if snow <= 1000 else 4
+        for s in sims:
+            s.step(warm)
+        runs = [[], []]
+        for _ in range(repeats):
+            for k, s in enumerate(sims):
+                t0 = time.perf_counter()
+                s.step(steps)
+                ti.sync()
+                runs[k].append(1000 * (time.perf_counter() - t0) / steps)
+        ph = phases(sims[1], steps=4)
+        without, with_cover = (statistics.median(r) for r in runs)
+        row = {"size": name, "ms_without": without, "ms_with": with_cover,
+               "share": 1.0 - without / with_cover, "cover_phase_ms": ph.get("cover", 0.0)}
+        for s in sims:
+            s.close()
+        say(f"cover: {name}: {without:.2f} -> {with_cover:.2f} ms/step, the cover's share {100 * row['share']:.0f} %")
+        rows.append(row)
+    return rows
+
+
 def load_note() -> str:
     """The machine's load while measuring (the 1, 5 and 15 min load averages over its cores)."""
     one, five, fifteen = os.getloadavg()
@@ -256,10 +296,11 @@ def run(json_path=None, plot_path=None, md_path=None, quick=False, arch="cpu", s
         say(f"render: canvas 1280x720, {n} flakes: {ms:.1f} ms (camera moving: {moving:.1f} ms)")
     gsizes = (GRID_QUICK if quick else GRID_SIZES) + (GRID_GPU if arch != "cpu" and not quick else [])
     grid = grid_rows(gsizes, arch, warm=min(warm, GRID_WARM_STEPS), say=say)
+    cover = cover_rows(COVER_SIZES[:1] if quick else COVER_SIZES, arch, say=say)
     out = {"machine": machine(sim.arch), "arch": sim.arch, "warm_steps": warm, "launch": launch, "sizes": rows, "scaling": scaling,
            "bytes_per_flake_rss": bytes_per_flake, "peers": peers, "brute_force": brute, "render": render,
            "grid_sizes": grid, "grid_machine": f"{machine(sim.arch)}, {load_note()}",
-           "grid_warm_steps": min(warm, GRID_WARM_STEPS)}
+           "grid_warm_steps": min(warm, GRID_WARM_STEPS), "cover": cover}
     return out, write_outputs(out, markdown(out), json_path, md_path, plot_path, plot)
 
 
@@ -294,6 +335,12 @@ def markdown(out):
           f"is kept), {r['canvas_moving_camera_ms']:.1f} ms with the camera moving every frame" for r in out["render"]]
     if out.get("grid_sizes"):
         L += grid_markdown(out)
+    if out.get("cover"):
+        L += ["", "## The snow cover's share (a cover with erosion on the building scene; target at most 10 %)", "",
+              "| size | ms/step without | with the cover | the cover's share | cover phase ms (profiled) |",
+              "|---|---|---|---|---|"]
+        L += [f"| {r['size']} | {r['ms_without']:.2f} | {r['ms_with']:.2f} | {100 * r['share']:.0f} % | "
+              f"{r['cover_phase_ms']:.2f} |" for r in out["cover"]]
     return "\n".join(L) + "\n"
 
 

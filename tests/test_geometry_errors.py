@@ -148,3 +148,16 @@ def test_the_cli_says_it_in_one_line_and_exits_2(tmp_path):
     assert r.returncode == 2, r.stderr
     err = r.stderr.strip()
     assert "\n" not in err and err.startswith(f"{path}:4: buildings[0].mesh: no such file"), err
+
+
+def test_a_terrain_mesh_is_the_ground_under_it(tmp_path):
+    """An open surface (a tilted plane, y = 0.1 x + 1, over the footprint) read as terrain: the ground's
+    height by rays cast down equals the plane's, and a missing terrain mesh is an error."""
+    from taichi_snow.geometry.solids import Solids
+    corners = np.array([[0, 1.0, 0], [24, 3.4, 0], [24, 3.4, 24], [0, 1.0, 24]])
+    trimesh.Trimesh(corners, [[0, 2, 1], [0, 3, 2]]).export(tmp_path / "ground.obj")
+    s = Scene.load(scene_file(tmp_path, "terrain: {mesh: ground.obj}\n"))
+    px, pz = np.array([3.0, 12.0, 20.0]), np.array([5.0, 12.0, 18.0])
+    assert Solids.build(s).ground(px, pz) == pytest.approx(0.1 * px + 1.0, abs=1e-6)
+    e = error_of(scene_file(tmp_path, "terrain: {mesh: nowhere.obj}\n"))
+    assert (e.line, e.key) == (3, "terrain.mesh") and "no such file" in e.reason

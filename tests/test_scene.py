@@ -156,7 +156,7 @@ BAD = [
      "y = 40 is outside the domain [0, 32]"),
     ("name: t\nsnow:\n  spawn:\n    min: [-1, 28, 0]\n    max: [52, 32, 52]\n", 4, "snow.spawn.min",
      "x = -1 is outside the domain"),
-    ("name: t\nbuildings:\n  - {}\n", 3, "buildings[0]", "a building needs 'box' or 'mesh'"),
+    ("name: t\nbuildings:\n  - {}\n", 3, "buildings[0]", "a building needs: 'box' or 'mesh'"),
     ("name: t\nbuildings:\n  -\n", 3, "buildings[0]", "expected a mapping, got null"),
     ("name: t\nsnow:\n  spawn: {min: [0, 0, 0]}\n", 3, "snow.spawn.max", "missing required key 'max'"),
     # mover paths

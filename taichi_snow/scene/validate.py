@@ -218,19 +218,21 @@ def _wind(ctx, key, raw):
     else:
         if _given(raw, "fraction"):
             ctx.fail(f"{key}.fraction", "'fraction' is only for global wind; local wind acts on all air in its region")
-        if w["box"] is not None and w["sphere"] is not None:
-            ctx.fail(f"{key}.sphere", "give either 'box' or 'sphere', not both")
-        if w["box"] is None and w["sphere"] is None:
-            ctx.fail(key, "local wind needs a region: 'box' or 'sphere'")
+        _one_of(ctx, key, w, "box", "sphere", "local wind needs a region")
     return w
+
+
+def _one_of(ctx, key, m, a, b, needs):
+    """Exactly one of the keys a and b of mapping m given: else '<needs>: 'a' or 'b''."""
+    if m[a] is not None and m[b] is not None:
+        ctx.fail(f"{key}.{b}", f"give either '{a}' or '{b}', not both")
+    if m[a] is None and m[b] is None:
+        ctx.fail(key, f"{needs}: '{a}' or '{b}'")
 
 
 def _building(ctx, key, raw):
     b = section(ctx, key, raw, "buildings")
-    if b["box"] is not None and b["mesh"] is not None:
-        ctx.fail(f"{key}.mesh", "give either 'box' or 'mesh', not both")
-    if b["box"] is None and b["mesh"] is None:
-        ctx.fail(key, "a building needs 'box' or 'mesh'")
+    _one_of(ctx, key, b, "box", "mesh", "a building needs")
     if b["box"] is not None:
         for k in ("position", "scale", "rotate"):
             if b[k] is not None:
@@ -244,10 +246,7 @@ def _building(ctx, key, raw):
 
 def _terrain(ctx, key, raw):
     t = section(ctx, key, raw, "terrain")
-    if t["heightmap"] is not None and t["mesh"] is not None:
-        ctx.fail(f"{key}.mesh", "give either 'heightmap' or 'mesh', not both")
-    if t["heightmap"] is None and t["mesh"] is None:
-        ctx.fail(key, "terrain needs 'heightmap' or 'mesh'")
+    _one_of(ctx, key, t, "heightmap", "mesh", "terrain needs")
     if t["mesh"] is not None and _given(raw, "height"):
         ctx.fail(f"{key}.height", "'height' scales a heightmap; a terrain mesh has its own heights")
     return t

@@ -40,11 +40,12 @@ import taichi as ti
 
 from .. import runtime
 from ..runtime import fill
-from . import palette
-from .cover import FULL_DEPTH, cover_of, slabs, surfaces
+from . import bvh, palette
+from .cover import FULL_DEPTH, cover_of, render_base, slabs, surfaces
 from .geometry import (AIR_RADIUS, MoverSpheres, air_particles, air_ranges, building_boxes, flake_scale,
                        frame_edges)
 from .options import RenderOptions, check_size
+from .shapes import MESH, SKIRT, TERRAIN, Shapes
 from .wind import LEVELS, capacity, default_slice_height, grid_wind, wind_slice
 
 # Coverage layers, blended in this order over the opaque background.
@@ -66,8 +67,14 @@ MAX_DISC_PX = 40.0              # a flake right at the lens is capped to this ra
 MAX_LINE_STEPS = 8192
 TILE = 8                        # pixels per side of a tile of the coarse depth buffer
 
-# What a centre ray hit (the surface id adds which box face, which sphere, and whether in shadow).
-SKY_HIT, GROUND_HIT, BOX_HIT, SPHERE_HIT = range(4)
+# What a centre ray hit (the surface id adds which box face, which sphere, and whether in shadow);
+# the last three only in scenes with meshes or terrain (render/shapes.py).
+SKY_HIT, GROUND_HIT, BOX_HIT, SPHERE_HIT, TERRAIN_HIT, SKIRT_HIT, MESH_HIT = range(7)
+MESH_ID = 1 << 21               # a mesh face's surface id: MESH_ID + its plane's id (shapes.triangles)
+COVERED_ID = 1 << 23            # added to the surface id where the snow on it is mostly opaque
+TRI_EPS = 1e-5                  # barycentric slack: neighbouring triangles overlap, no pinholes on edges
+STACK = bvh.MAX_DEPTH           # the triangle hierarchy's walk keeps at most this many nodes
+COVER_UP = 0.35                 # snow lies on faces whose normal's y is above this (slopes under ~70 degrees)
 SKY_ELEVATION = 0.5             # the sky reaches its top colour at this sine of the elevation
 GRID_WIDTH = 0.03               # their least width, in spacings
 GRID_FADE = 0.35                # they fade out where a pixel covers this many spacings of ground
@@ -119,10 +126,25 @@ class CanvasRenderer:
         self._slab_filled = None
         self._cover_base = self.cover.base.to_numpy() if self.has_cover else None
         self.cover_step = COVER_STEP * min(self.cover.cell) if self.has_cover else 0.0
+        # meshes and terrain (render/shapes.py): only where the scene has them (self.solid) are they,
+        # and the cover drawn on whatever surface a ray meets (_shade_solid), compiled in
+        self.shapes = Shapes.of(sim)
+        self.solid = self.shapes is not None
+        self.has_terrain = self.solid and self.shapes.has_terrain
+        if self.solid:
+            tris, normals, kind, ident = self.shapes.triangles()
+            tree = bvh.build(tris)
+            o = tree["order"]
+            tris, normals, kind, ident = tris[o], normals[o], kind[o], ident[o]
+            self.n_tris, self.n_nodes = len(tris), len(tree["a"])
+            if self.has_cover:
+                self.cover_levels = []       # no slabs: the snow is drawn on the surface each ray meets
+                rbase = render_base(self.cover, self.shapes)
+                self.decal_step = 0.5 * min(self.cover.cell)      # the snow's gradient: half a column
         with runtime.arena() as self._arena:
             self.slab_level = runtime.field(float, max(1, len(self.cover_levels)))  # each surface's height
             self.slab_top = runtime.field(float, max(1, len(self.cover_levels)))    # ... and its snow's top
-            if self.has_cover:
+            if self.cover_levels:
                 fill(self.slab_level, np.array(self.cover_levels))
             self.colour = runtime.vector(3, float, (H, W))      # opaque background
             self.depth = runtime.field(float, (H, W))           # view z of the opaque surface
@@ -141,6 +163,27 @@ class CanvasRenderer:
             fill(self.edges, frame_edges(self.size))
             self.wind_seg = runtime.vector(3, float, (max(1, self.wind_capacity), 2))
             self.wind_tag = runtime.field(ti.i32, max(1, self.wind_capacity))
+            if self.solid:
+                self.node_lo = runtime.vector(3, float, self.n_nodes)
+                self.node_hi = runtime.vector(3, float, self.n_nodes)
+                self.node_a = runtime.field(ti.i32, self.n_nodes)      # second child, or first triangle
+                self.node_n = runtime.field(ti.i32, self.n_nodes)      # triangles in a leaf, 0 inside
+                for f, v in ((self.node_lo, tree["lo"]), (self.node_hi, tree["hi"]), (self.node_a, tree["a"]),
+                             (self.node_n, tree["n"])):
+                    fill(f, v)
+                self.tri_p0 = runtime.vector(3, float, self.n_tris)
+                self.tri_e1 = runtime.vector(3, float, self.n_tris)
+                self.tri_e2 = runtime.vector(3, float, self.n_tris)
+                self.tri_vn = runtime.vector(3, float, (self.n_tris, 3))  # vertex normals
+                self.tri_kind = runtime.field(ti.i32, self.n_tris)     # shapes.TERRAIN, SKIRT, MESH
+                self.tri_id = runtime.field(ti.i32, self.n_tris)
+                for f, v in ((self.tri_p0, tris[:, 0]), (self.tri_e1, tris[:, 1] - tris[:, 0]),
+                             (self.tri_e2, tris[:, 2] - tris[:, 0]), (self.tri_vn, normals), (self.tri_kind, kind),
+                             (self.tri_id, ident)):
+                    fill(f, v)
+                if self.has_cover:          # each column's surface, on the terrain (cover.render_base)
+                    self.cover_rbase = runtime.field(float, self.cover.shape)
+                    fill(self.cover_rbase, rbase)
         self.n_spheres = self.spheres.n
         self.sphere_c, self.sphere_rad = self.spheres.c, self.spheres.rad
 
@@ -213,7 +256,95 @@ class CanvasRenderer:
         for s in range(self.n_spheres):
             if self._sphere_hit(p, L, self.sphere_c[s], self.sphere_rad[s], 0.0) < FAR:
                 hit = True
+        if ti.static(self.solid):
+            if not hit:
+                _, q, _, _ = self._walk(p, L, 0.0, FAR, boxes, True)
+                hit = q >= 0
         return hit
+
+    # ---------------------------------------------------------------- meshes and terrain (self.solid)
+    @ti.func
+    def _tri_hit(self, o, d, q, tmin, tmax):
+        """(t, u, v) where the ray o + t d crosses triangle q (Moller-Trumbore, both sides, TRI_EPS of
+        slack at the edges); t = FAR unless tmin < t < tmax."""
+        e1, e2 = self.tri_e1[q], self.tri_e2[q]
+        pv = d.cross(e2)
+        det = e1.dot(pv)
+        t, u, v = FAR, 0.0, 0.0
+        if ti.abs(det) > 1e-12:
+            inv = 1.0 / det
+            tv = o - self.tri_p0[q]
+            u = tv.dot(pv) * inv
+            if -TRI_EPS <= u <= 1.0 + TRI_EPS:
+                qv = tv.cross(e1)
+                v = d.dot(qv) * inv
+                if v >= -TRI_EPS and u + v <= 1.0 + TRI_EPS:
+                    tt = e2.dot(qv) * inv
+                    if tmin < tt < tmax:
+                        t = tt
+        return t, u, v
+
+    @ti.func
+    def _node_span(self, o, inv, k):
+        """Entry and exit t of the ray (o, 1 / d = inv) through node k's box."""
+        t0 = (self.node_lo[k] - o) * inv
+        t1 = (self.node_hi[k] - o) * inv
+        tn = ti.max(ti.max(ti.min(t0[0], t1[0]), ti.min(t0[1], t1[1])), ti.min(t0[2], t1[2]))
+        tf = ti.min(ti.min(ti.max(t0[0], t1[0]), ti.max(t0[1], t1[1])), ti.max(t0[2], t1[2]))
+        return tn, tf
+
+    @ti.func
+    def _walk(self, o, d, tmin, tmax, boxes, any_hit: ti.template()):
+        """The nearest triangle the ray o + t d meets with tmin < t < tmax (with any_hit: the first
+        found), the mesh buildings only while `boxes` (the buildings) are drawn: (t, triangle or -1,
+        u, v). The hierarchy (bvh.py) is walked nearer child first; a node is skipped once its entry
+        lies beyond the nearest hit so far."""
+        inv = ti.Vector([1.0 / (d[a] if ti.abs(d[a]) > 1e-12 else 1e-12) for a in ti.static(range(3))])
+        best, hit, bu, bv = tmax, -1, 0.0, 0.0
+        stack = ti.Vector([0] * STACK)
+        entry = ti.Vector([0.0] * STACK)
+        sp = 0
+        node = -1
+        tn, tf = self._node_span(o, inv, 0)
+        if tn <= tf and tf > tmin and tn < best:
+            node = 0
+        while node >= 0:
+            nxt = -1
+            count = self.node_n[node]
+            if count > 0:
+                first = self.node_a[node]
+                for q in range(first, first + count):
+                    if boxes != 0 or self.tri_kind[q] != MESH:
+                        t, u, v = self._tri_hit(o, d, q, tmin, best)
+                        if t < best:
+                            best, hit, bu, bv = t, q, u, v
+            else:
+                left, right = node + 1, self.node_a[node]
+                ln, lf = self._node_span(o, inv, left)
+                rn, rf = self._node_span(o, inv, right)
+                go_l = ln <= lf and lf > tmin and ln < best
+                go_r = rn <= rf and rf > tmin and rn < best
+                if go_l and go_r:
+                    near, far, t_far = left, right, rn
+                    if rn < ln:
+                        near, far, t_far = right, left, ln
+                    stack[sp] = far
+                    entry[sp] = t_far
+                    sp += 1
+                    nxt = near
+                elif go_l:
+                    nxt = left
+                elif go_r:
+                    nxt = right
+            if ti.static(any_hit):
+                if hit >= 0:
+                    nxt, sp = -1, 0
+            while nxt < 0 and sp > 0:
+                sp -= 1
+                if entry[sp] < best:
+                    nxt = stack[sp]
+            node = nxt
+        return best, hit, bu, bv
 
     # ---------------------------------------------------------------- 1. the opaque background
     @ti.func
@@ -226,7 +357,12 @@ class CanvasRenderer:
         if ti.abs(d[1]) > 1e-12:
             tg = -cam[1] / d[1]
             if tg > NEAR:
-                t_best, what = tg, GROUND_HIT
+                if ti.static(self.has_terrain):        # the terrain stands in for the plane over the footprint
+                    pg = cam + tg * d
+                    if not (0.0 <= pg[0] <= self.size[0] and 0.0 <= pg[2] <= self.size[2]):
+                        t_best, what = tg, GROUND_HIT
+                else:
+                    t_best, what = tg, GROUND_HIT
         if boxes != 0:
             for k in range(self.n_boxes):
                 t, nb = self._box_hit(cam, d, self.box_lo[k], self.box_hi[k], NEAR)
@@ -239,6 +375,19 @@ class CanvasRenderer:
                 t_best, what = t, SPHERE_HIT
                 n = ((cam + t * d) - self.sphere_c[s]) / self.sphere_rad[s]
                 ident = (1 << 20) + s
+        if ti.static(self.solid):
+            t, q, u, v = self._walk(cam, d, NEAR, t_best, boxes, False)
+            if q >= 0:
+                t_best = t
+                nq = ((1.0 - u - v) * self.tri_vn[q, 0] + u * self.tri_vn[q, 1] + v * self.tri_vn[q, 2]).normalized()
+                # the side the ray sees, by the face (an interpolated normal may lean away at a silhouette)
+                n = nq if self.tri_e1[q].cross(self.tri_e2[q]).dot(d) <= 0.0 else -nq
+                kind = self.tri_kind[q]
+                what, ident = TERRAIN_HIT, 0
+                if kind == SKIRT:
+                    what, ident = SKIRT_HIT, 3
+                elif kind == MESH:
+                    what, ident = MESH_HIT, MESH_ID + self.tri_id[q]
         return t_best, what, n, ident
 
     @ti.func
@@ -268,11 +417,23 @@ class CanvasRenderer:
         return ti.Vector(palette.SKY_HORIZON) * (1.0 - t) + ti.Vector(palette.SKY_TOP) * t
 
     @ti.func
+    def _grid(self, p, px):
+        """The footprint's colour at p: the grid every spacing, anti-aliased by the pixel's footprint
+        px (metres) on the ground and fading where it would alias."""
+        sp = self.spacing
+        width = ti.max(0.5 * px, GRID_WIDTH * sp)
+        gx = ti.abs(p[0] / sp - ti.round(p[0] / sp)) * sp
+        gz = ti.abs(p[2] / sp - ti.round(p[2] / sp)) * sp
+        line = ti.max(ti.max(1.0 - gx / width, 0.0), ti.max(1.0 - gz / width, 0.0))
+        fade = ti.min(ti.max(1.0 - px / (GRID_FADE * sp), 0.0), 1.0) * ti.min(GRID_WIDTH * sp / width, 1.0)
+        w = ti.min(line * (0.35 + 0.65 * fade), 1.0) * palette.GRID_OPACITY
+        return ti.Vector(palette.GROUND) * (1.0 - w) + ti.Vector(palette.GROUND_GRID) * w
+
+    @ti.func
     def _ground(self, cam, d, t, focal, boxes, look: ti.template()):
         """The plane y = 0: a grid every spacing over the domain's footprint, anti-aliased by the
         pixel's footprint on the ground and fading where it would alias; darker beyond the footprint.
         It keeps its colour in the sun and drops by GROUND_SUN in a shadow."""
-        sp = self.spacing
         dn = d.normalized()
         p = cam + t * d
         n = ti.Vector([0.0, 1.0, 0.0]) if cam[1] >= 0.0 else ti.Vector([0.0, -1.0, 0.0])
@@ -280,14 +441,7 @@ class CanvasRenderer:
         base = ti.Vector(palette.GROUND_OUTSIDE)
         if 0.0 <= p[0] <= self.size[0] and 0.0 <= p[2] <= self.size[2]:
             ident = 1
-            px = t / focal / ti.max(ti.abs(dn[1]), 0.25)
-            width = ti.max(0.5 * px, GRID_WIDTH * sp)
-            gx = ti.abs(p[0] / sp - ti.round(p[0] / sp)) * sp
-            gz = ti.abs(p[2] / sp - ti.round(p[2] / sp)) * sp
-            line = ti.max(ti.max(1.0 - gx / width, 0.0), ti.max(1.0 - gz / width, 0.0))
-            fade = ti.min(ti.max(1.0 - px / (GRID_FADE * sp), 0.0), 1.0) * ti.min(GRID_WIDTH * sp / width, 1.0)
-            w = ti.min(line * (0.35 + 0.65 * fade), 1.0) * palette.GRID_OPACITY
-            base = ti.Vector(palette.GROUND) * (1.0 - w) + ti.Vector(palette.GROUND_GRID) * w
+            base = self._grid(p, t / focal / ti.max(ti.abs(dn[1]), 0.25))
         lam, shadow = self._sunlit(p, n, t, boxes)
         if shadow:
             ident += 1 << 24
@@ -344,6 +498,106 @@ class CanvasRenderer:
                         ident = (1 << 22) + slab + (1 << 24) * ti.cast(shadow, ti.i32)
                     t = tc
         return col, t, ident
+
+    @ti.func
+    def _shade_solid(self, cam, d, focal, boxes, cover, look: ti.template()):
+        """_shade for a scene with meshes or terrain: the nearest of the plane beyond the footprint,
+        the terrain (shaded as the ground, by its interpolated normal: a slope to the sun is brighter,
+        one away darker), its skirt, the boxes, the mesh buildings (the boxes' shading, per face) and
+        the spheres, with one shadow ray, which the snow on the surface shares. With `cover`, the
+        snow is drawn on the upward surface the ray meets (_decal): no slabs are marched."""
+        t, what, n, ident = self._nearest(cam, d, boxes)
+        col = self._sky(d)
+        if what != SKY_HIT:
+            L = ti.Vector(self.light)
+            dn = d.normalized()
+            p = cam + t * d
+            if what == GROUND_HIT:
+                n = ti.Vector([0.0, 1.0, 0.0]) if cam[1] >= 0.0 else ti.Vector([0.0, -1.0, 0.0])
+            lam, shadow = self._sunlit(p, n, t, boxes)
+            if what == GROUND_HIT or what == TERRAIN_HIT:
+                base = ti.Vector(palette.GROUND_OUTSIDE)
+                if what == TERRAIN_HIT or (0.0 <= p[0] <= self.size[0] and 0.0 <= p[2] <= self.size[2]):
+                    ident = 1
+                    base = self._grid(p, t / focal / ti.max(ti.abs(dn.dot(n)), 0.25))
+                else:
+                    ident = 2
+                col = base * ((1.0 - GROUND_SUN) + GROUND_SUN * lam / ti.max(self.light[1], 1e-6))
+            elif what == SPHERE_HIT:
+                spec = 0.0
+                if not shadow:
+                    spec = ti.max(n.dot((L - dn).normalized()), 0.0) ** SPECULAR_POWER * SPECULAR
+                col = ti.Vector(palette.MOVER) * (palette.AMBIENT + (1.0 - palette.AMBIENT) * lam) + spec
+            else:                                   # a box, a mesh building, the terrain's skirt
+                paint = ti.Vector(palette.GROUND) if what == SKIRT_HIT else ti.Vector(palette.BUILDING)
+                col = paint * (palette.AMBIENT + (1.0 - palette.AMBIENT) * lam)
+            if shadow:
+                ident += 1 << 24
+            col = self._fogged(col, t, dn.norm(), look)
+            if ti.static(self.has_cover):
+                if cover != 0 and what != SPHERE_HIT and n[1] > COVER_UP and n.dot(d) < 0.0:
+                    depth, ns = self._decal(p, n)
+                    if depth > 0.0:
+                        lam_s = ti.max(ns.dot(L), 0.0)
+                        if shadow:
+                            lam_s *= palette.SHADOW
+                        snow = self._fogged(ti.Vector(palette.COVER) * (palette.COVER_AMBIENT
+                                                                        + (1.0 - palette.COVER_AMBIENT) * lam_s),
+                                            t, d.norm(), look)
+                        a = 1.0 - (1.0 - ti.min(depth / FULL_DEPTH, 1.0)) ** 2     # cover.opacity
+                        col = col * (1.0 - a) + snow * a
+                        if a > 0.5:
+                            ident += COVERED_ID
+        return col, t, ident
+
+    @ti.func
+    def _decal_depth(self, x, z, level):
+        """Metres of snow at (x, z) on a surface at height `level`: the bilinear blend of the four
+        nearest column centres over those whose surface (cover_rbase) lies within the cover's `same`
+        of it (renormalised); -1 where none does or off the footprint."""
+        cv = self.cover
+        depth = -1.0
+        if 0.0 <= x <= self.size[0] and 0.0 <= z <= self.size[2]:
+            fx = x / ti.static(cv.cell[0]) - 0.5
+            fz = z / ti.static(cv.cell[1]) - 0.5
+            i0 = ti.cast(ti.floor(fx), ti.i32)
+            k0 = ti.cast(ti.floor(fz), ti.i32)
+            tx, tz = fx - i0, fz - k0
+            acc, wsum = 0.0, 0.0
+            for di, dk in ti.static(((0, 0), (1, 0), (0, 1), (1, 1))):
+                i = ti.min(ti.max(i0 + di, 0), ti.static(cv.shape[0] - 1))
+                k = ti.min(ti.max(k0 + dk, 0), ti.static(cv.shape[1] - 1))
+                w = (tx if di else 1.0 - tx) * (tz if dk else 1.0 - tz)
+                if ti.abs(self.cover_rbase[i, k] - level) <= ti.static(cv.same):
+                    acc += w * ti.cast(cv.top[i, k], float)
+                    wsum += w
+            if wsum > 1e-6:
+                depth = acc / wsum * ti.static(cv.dq)
+        return depth
+
+    @ti.func
+    def _decal(self, p, n):
+        """The snow on the surface point p (normal n, upward): its depth (<= 0: none) and the normal
+        of its top, the surface's slope plus the depth's gradient over half a column either side
+        (each sample on the surface's tangent plane)."""
+        depth = self._decal_depth(p[0], p[2], p[1])
+        ns = n
+        if depth > 0.0:
+            hx, hz = -n[0] / n[1], -n[2] / n[1]             # the surface's slope
+            e = ti.static(self.decal_step)
+            gx, gz = 0.0, 0.0
+            for q in ti.static(range(4)):                   # +x, -x, +z, -z
+                sgn = 1.0 - 2.0 * (q % 2)
+                ox = e * sgn if q < 2 else 0.0
+                oz = e * sgn if q >= 2 else 0.0
+                dq = self._decal_depth(p[0] + ox, p[2] + oz, p[1] + hx * ox + hz * oz)
+                v = dq if dq >= 0.0 else depth
+                if q < 2:
+                    gx += sgn * v
+                else:
+                    gz += sgn * v
+            ns = ti.Vector([-(hx + gx / (2.0 * e)), 1.0, -(hz + gz / (2.0 * e))]).normalized()
+        return depth, ns
 
     # ---------------------------------------------------------------- the snow cover (render/cover.py)
     @ti.func
@@ -457,6 +711,16 @@ class CanvasRenderer:
         return tc, depth, which, n
 
     @ti.func
+    def _shade_any(self, cam, d, focal, boxes, cover, look: ti.template()):
+        """_shade, or in a scene with meshes or terrain _shade_solid (ti.static: one is compiled)."""
+        col, t, ident = ti.Vector([0.0, 0.0, 0.0]), 0.0, 0
+        if ti.static(self.solid):
+            col, t, ident = self._shade_solid(cam, d, focal, boxes, cover, look)
+        else:
+            col, t, ident = self._shade(cam, d, focal, boxes, cover, look)
+        return col, t, ident
+
+    @ti.func
     def _ray(self, right, up, fwd, focal, x, y):
         """Direction through pixel coordinates (x right, y down), forward component 1."""
         return fwd + ((x - 0.5 * self.width) / focal) * right + ((0.5 * self.height - y) / focal) * up
@@ -465,8 +729,8 @@ class CanvasRenderer:
     def _background(self, cam: ti.math.vec3, right: ti.math.vec3, up: ti.math.vec3, fwd: ti.math.vec3,
                     focal: float, boxes: ti.i32, cover: ti.i32, look: ti.template()):
         for i, j in self.colour:
-            col, t, ident = self._shade(cam, self._ray(right, up, fwd, focal, j + 0.5, i + 0.5), focal, boxes,
-                                        cover, look)
+            col, t, ident = self._shade_any(cam, self._ray(right, up, fwd, focal, j + 0.5, i + 0.5), focal, boxes,
+                                            cover, look)
             self.colour[i, j] = col
             self.depth[i, j] = t
             self.surface[i, j] = ident
@@ -500,8 +764,8 @@ class CanvasRenderer:
                 for k in range(4):                 # rotated grid: columns 1, 3, 0, 2 of rows 0..3
                     ox = 0.125 + 0.25 * ((k % 2) * 2 + 1 - k // 2)
                     oy = 0.125 + 0.25 * k
-                    c, _, _ = self._shade(cam, self._ray(right, up, fwd, focal, j + ox, i + oy), focal, boxes,
-                                          cover, look)
+                    c, _, _ = self._shade_any(cam, self._ray(right, up, fwd, focal, j + ox, i + oy), focal, boxes,
+                                              cover, look)
                     acc += c
                 self.colour[i, j] = 0.25 * acc
 
@@ -791,10 +1055,11 @@ class CanvasRenderer:
         by COVER_REDRAW somewhere since the background was last drawn (a cover growing a little each
         step would otherwise redraw the whole background every frame, ~2/3 of a frame's time)."""
         top = self.cover.top.to_numpy()
-        slab = slabs(self.cover_levels, self._cover_base, top * self.cover.dq, self.cover.same)
-        if self._slab_filled is None or not np.array_equal(slab, self._slab_filled):
-            fill(self.slab_top, slab)          # current for any redraw (a moved camera redraws too)
-            self._slab_filled = slab
+        if not self.solid:                     # (with meshes or terrain no slab is marched)
+            slab = slabs(self.cover_levels, self._cover_base, top * self.cover.dq, self.cover.same)
+            if self._slab_filled is None or not np.array_equal(slab, self._slab_filled):
+                fill(self.slab_top, slab)      # current for any redraw (a moved camera redraws too)
+                self._slab_filled = slab
         if self._cover_key is None or np.abs(top.astype(np.int64) - self._cover_key[1]).max() * self.cover.dq \
                 >= COVER_REDRAW:
             self._cover_key = (self._cover_key[0] + 1 if self._cover_key else 0, top.astype(np.int64))

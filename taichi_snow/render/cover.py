@@ -24,6 +24,21 @@ def cover_of(sim):
     return getattr(sim, "cover", None)
 
 
+def render_base(cover, shapes=None):
+    """Each column's surface height as the renderers draw the snow on it: the cover's `base`, but
+    never under the terrain at the column's centre (shapes: render/shapes.Shapes, or None). A cover
+    that knows the terrain has its bases on it already and this changes nothing; one that does not
+    (bases at 0 under the hills) has its snow drawn on the hills instead of inside them."""
+    base = cover.base.to_numpy().astype(np.float64)
+    if shapes is None or not shapes.has_terrain:
+        return base
+    m, n = base.shape
+    x = (np.arange(m) + 0.5) * float(cover.cell[0])
+    z = (np.arange(n) + 0.5) * float(cover.cell[1])
+    X, Z = np.meshgrid(x, z, indexing="ij")
+    return np.maximum(base, shapes.ground(X, Z))
+
+
 def depth_readout(cover):
     """(mean, max) depth in metres as Simulation.stats() gives them (cover_mean_depth_m over the open
     columns, cover_max_depth_m over the top and the ground), read from the cover's fields alone."""

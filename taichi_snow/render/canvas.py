@@ -15,6 +15,13 @@ One frame, composed in this order (all in kernels; Python only picks which kerne
    colour by the cover's opacity. It writes the opaque colour, the depth (view z: the distance along
    the camera's forward axis) and the surface id.
    ``_antialias`` then shades the pixels on an edge between surfaces with 4 rays.
+   In a scene with mesh buildings or a terrain (render/shapes.py) ``_shade_solid`` does this instead:
+   the triangles of both (the terrain's with its skirt) sit in a BVH (render/bvh.py) that
+   ``_walk`` descends for the nearest hit and for the sun's shadow rays; the terrain is shaded as the
+   ground (its grid, by its interpolated normal), a mesh face as a box face, and the cover is drawn
+   on the upward surface the ray meets (``_decal``: its depth there and the slope of its top, no
+   slab march; the columns' bases lifted onto the terrain by cover.render_base). Compiled in only
+   for such scenes (ti.static), so any other scene renders the same bytes as before.
 2. Overlays rasterised per element, never per pixel over particles: the domain's 12 edges, air
    particles (red free, purple fixed: ``geometry.air_ranges``), the snow (the snowfall look: soft
    blobs with a streak along the velocity, fading with the haze, ``_flake``; the seed's look,

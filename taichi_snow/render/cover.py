@@ -17,6 +17,8 @@ from . import palette
 
 FULL_DEPTH = 0.03            # m: the cover is opaque from this depth; thinner, the surface shows through
 LIFT = 0.01                  # m: GGUI's cover stands at least this far above its surface (no z-fighting)
+FLOOR_LIFT = 0.02            # ... on a terrain or a mesh roof (cover_mesh's floor), where the quads span
+                             # the terrain's curvature between their corners
 
 
 def cover_of(sim):
@@ -83,13 +85,74 @@ def _shared(a, di, dk, fill):
     return out
 
 
-def cover_mesh(base, depth, cell, same):
+def corner_floor(shapes, shape, cell):
+    """The highest solid surface (shapes.floor: terrain, box and mesh tops) at the corners of the
+    cover's columns, (m_x + 1, m_z + 1): what cover_mesh's `floor` wants."""
+    x = np.arange(shape[0] + 1) * float(cell[0])
+    z = np.arange(shape[1] + 1) * float(cell[1])
+    X, Z = np.meshgrid(x, z, indexing="ij")
+    return shapes.floor(X, Z)
+
+
+def decal_depth(points, base, depth, cell, same):
+    """Metres of snow at points (n, 3) on the surface each stands on, as the canvas's _decal_depth
+    reads it: the bilinear blend of the four nearest column centres over those whose base lies
+    within `same` of the point's height (renormalised); -1 where none does or off the footprint."""
+    p = np.atleast_2d(np.asarray(points, float))
+    base, depth = np.asarray(base, float), np.asarray(depth, float)
+    m, n = base.shape
+    fx, fz = p[:, 0] / float(cell[0]) - 0.5, p[:, 2] / float(cell[1]) - 0.5
+    i0, k0 = np.floor(fx).astype(int), np.floor(fz).astype(int)
+    tx, tz = fx - i0, fz - k0
+    acc, wsum = np.zeros(len(p)), np.zeros(len(p))
+    for di, dk in ((0, 0), (1, 0), (0, 1), (1, 1)):
+        i, k = np.clip(i0 + di, 0, m - 1), np.clip(k0 + dk, 0, n - 1)
+        w = (tx if di else 1.0 - tx) * (tz if dk else 1.0 - tz)
+        ok = np.abs(base[i, k] - p[:, 1]) <= same
+        acc += np.where(ok, w * depth[i, k], 0.0)
+        wsum += np.where(ok, w, 0.0)
+    size_x, size_z = m * float(cell[0]), n * float(cell[1])
+    inside = (p[:, 0] >= 0) & (p[:, 0] <= size_x) & (p[:, 2] >= 0) & (p[:, 2] <= size_z) & (wsum > 1e-6)
+    return np.where(inside, acc / np.maximum(wsum, 1e-6), -1.0)
+
+
+def on_meshes(shapes, base, cell, same):
+    """Columns (m_x, m_z) whose surface is a mesh building's top (GGUI draws the snow there on the
+    roof's own faces, roof_mesh, not on the column's quad)."""
+    m, n = base.shape
+    x = (np.arange(m) + 0.5) * float(cell[0])
+    z = (np.arange(n) + 0.5) * float(cell[1])
+    X, Z = np.meshgrid(x, z, indexing="ij")
+    top = shapes.mesh_top(X, Z)
+    return np.isfinite(top) & (np.abs(np.asarray(base, float) - top) <= same)
+
+
+def roof_mesh(roof, base, depth, cell, same):
+    """GGUI's snow on the mesh roofs: the roofs' faces (shapes.roofs: vertices, normals, faces)
+    raised by the snow's depth at each vertex (decal_depth, at least FLOOR_LIFT), with per-vertex
+    `opacity` (0 where no column's surface is that roof). Returns vertices, normals (float32) and
+    alpha, for the faces' indices as they are."""
+    v, nrm, _ = roof
+    d = decal_depth(v, base, depth, cell, same)
+    out = np.array(v, float)
+    out[:, 1] += np.maximum(d, FLOOR_LIFT)
+    return out.astype(np.float32), np.asarray(nrm, np.float32), opacity(np.maximum(d, 0.0))
+
+
+def cover_mesh(base, depth, cell, same, floor=None, hide=None):
     """GGUI's mesh of the cover: one quad per column, its four corners at the mean height of the
     columns that share the corner and stand on the column's surface (so neighbouring quads on one
     surface meet, and quads of two surfaces never do), normals from those heights' gradient, and
     per-vertex `opacity`. Returns vertices (4 m_x m_z, 3) float32, normals (same),
     alpha (4 m_x m_z,) and indices (6 m_x m_z,) int32; column (i, k)'s corners are 4 (i m_z + k) + 0..3
-    in the order (0, 0), (0, 1), (1, 1), (1, 0)."""
+    in the order (0, 0), (0, 1), (1, 1), (1, 0).
+
+    `floor` (scenes with terrain or meshes: corner_floor): the solid surface's height at each column
+    corner. A corner then stands at the mean depth over that floor where the floor lies within
+    `same` of the column's base (the quads follow a hill or a pitched roof instead of stepping
+    from one column's centre height to the next), else over the mean base of the columns sharing
+    it (a roof's edge: not down the wall), and at least FLOOR_LIFT above either. Columns where
+    `hide` (m_x, m_z) is true get an empty quad (all four corners at one point)."""
     base = np.asarray(base, float)
     depth = np.asarray(depth, float)
     m, n = base.shape
@@ -98,9 +161,11 @@ def cover_mesh(base, depth, cell, same):
     corners = ((0, 0), (0, 1), (1, 1), (1, 0))
     ch = np.zeros((4, m, n))          # each column's corner heights (top of the snow)
     cd = np.zeros((4, m, n))          # ... and depths
+    cb = np.zeros((4, m, n))          # ... and bases
     for c, (ci, ck) in enumerate(corners):
         s_h = np.zeros((m, n))
         s_d = np.zeros((m, n))
+        s_b = np.zeros((m, n))
         cnt = np.zeros((m, n))
         for ei in (ci - 1, ci):           # the columns sharing corner (i + ci, k + ck)
             for ek in (ck - 1, ck):
@@ -108,9 +173,15 @@ def cover_mesh(base, depth, cell, same):
                 ok = np.abs(b - base) <= same             # NaN (off the edge): False
                 s_h += np.where(ok, _shared(h, ei, ek, 0.0), 0.0)
                 s_d += np.where(ok, _shared(depth, ei, ek, 0.0), 0.0)
+                s_b += np.where(ok, b, 0.0)
                 cnt += ok
         ch[c] = s_h / cnt                 # cnt >= 1: the column itself
         cd[c] = s_d / cnt
+        cb[c] = s_b / cnt
+        if floor is not None:
+            f = np.asarray(floor, float)[ci:ci + m, ck:ck + n]
+            under = np.where(np.abs(f - base) <= same, f, cb[c])
+            ch[c] = under + np.maximum(cd[c], FLOOR_LIFT)
     # the normal of each column's quad from its corners' heights (the mean slope along x and z),
     # averaged over the quads on one surface sharing a vertex would smooth it; per quad is enough
     gx = 0.5 * ((ch[3] + ch[2]) - (ch[0] + ch[1])) / cx
@@ -121,8 +192,10 @@ def cover_mesh(base, depth, cell, same):
     verts = np.zeros((m, n, 4, 3))
     for c, (ci, ck) in enumerate(corners):
         verts[:, :, c, 0] = (ii + ci) * cx
-        verts[:, :, c, 1] = np.maximum(ch[c], base + LIFT)
+        verts[:, :, c, 1] = np.maximum(ch[c], base + LIFT) if floor is None else ch[c]
         verts[:, :, c, 2] = (kk + ck) * cz
+    if hide is not None:
+        verts[hide] = verts[hide][:, :1]
     alpha = opacity(cd.transpose(1, 2, 0))
     normals = np.repeat(nq[:, :, None, :], 4, axis=2)
     q = 4 * np.arange(m * n, dtype=np.int32)[:, None]

@@ -61,11 +61,14 @@ def frame_edges(size):
     return np.stack([corners[[a, b]] for a, b in pairs])
 
 
-def ground_mesh(size):
+def ground_mesh(size, shapes=None):
     """The ground plane y = 0 as upward quads on a grid whose centre cell is the domain's footprint
     and whose other cells grow geometrically out to GROUND_REACH domain sides (far enough for the
     fog to hide its edge; the canvas's plane is unbounded). Returns vertices, normals, indices and a
-    per-vertex flag: 1 on the footprint, 0 beyond (quads share no vertices, so the colours keep apart)."""
+    per-vertex flag: 1 on the footprint, 0 beyond (quads share no vertices, so the colours keep apart).
+    With a terrain (shapes: render/shapes.Shapes), the footprint's quad is the terrain's mesh (smooth
+    normals) and its skirt down to the plane, both flagged 1."""
+    terrain = shapes is not None and shapes.has_terrain
     sx, sz = float(size[0]), float(size[2])
     side = max(sx, sz)
     steps = side * 2.0 ** np.arange(int(np.ceil(np.log2(GROUND_REACH))) + 1)
@@ -75,23 +78,52 @@ def ground_mesh(size):
     verts, flag, idx = [], [], []
     for i in range(len(xs) - 1):
         for k in range(len(zs) - 1):
+            if terrain and (i, k) == centre:
+                continue
             x0, x1, z0, z1 = xs[i], xs[i + 1], zs[k], zs[k + 1]
             base = len(verts)
             verts += [[x0, 0.0, z0], [x0, 0.0, z1], [x1, 0.0, z1], [x1, 0.0, z0]]
             flag += [float((i, k) == centre)] * 4
             idx += [base, base + 1, base + 2, base, base + 2, base + 3]
     v = np.array(verts, np.float32)
-    return v, np.tile(np.float32([0.0, 1.0, 0.0]), (len(v), 1)), np.array(idx, np.int32), np.array(flag)
+    n = np.tile(np.float32([0.0, 1.0, 0.0]), (len(v), 1))
+    idx = np.array(idx, np.int32)
+    flag = np.array(flag)
+    if terrain:
+        tv, tn, tf = shapes.terrain_mesh()
+        st, sn = shapes.skirt()
+        parts_v, parts_n = [v, tv, st.reshape(-1, 3)], [n, tn, np.repeat(sn, 3, axis=0)]
+        idx = np.concatenate([idx, len(v) + tf.ravel(), len(v) + len(tv) + np.arange(3 * len(st))])
+        v = np.concatenate(parts_v).astype(np.float32)
+        n = np.concatenate(parts_n).astype(np.float32)
+        flag = np.concatenate([flag, np.ones(len(tv) + 3 * len(st))])
+        idx = idx.astype(np.int32)
+    return v, n, idx, flag
 
 
-def ground_grid(size, spacing):
-    """Line vertex pairs of the grid every lattice spacing over the footprint, as the canvas draws it."""
+def ground_grid(size, spacing, shapes=None):
+    """Line vertex pairs of the grid every lattice spacing over the footprint, as the canvas draws it.
+    On a terrain (shapes: render/shapes.Shapes) the lines follow it, GRID_LIFT spacings above it, in
+    pieces of a quarter of the terrain's cell (so they run over the hills, not through them)."""
     sx, sz, sp = float(size[0]), float(size[2]), float(spacing)
     y = GRID_LIFT * sp
     xs = np.arange(0.0, sx + 1e-9 * sp, sp)
     zs = np.arange(0.0, sz + 1e-9 * sp, sp)
-    segs = [[[x, y, 0.0], [x, y, sz]] for x in xs] + [[[0.0, y, z], [sx, y, z]] for z in zs]
-    return np.array(segs, np.float32).reshape(-1, 3)
+    if shapes is None or not shapes.has_terrain:
+        segs = [[[x, y, 0.0], [x, y, sz]] for x in xs] + [[[0.0, y, z], [sx, y, z]] for z in zs]
+        return np.array(segs, np.float32).reshape(-1, 3)
+    nx, nz = shapes.heights.shape
+    step = 0.25 * min(sx / nx, sz / nz)
+    segs = []
+    for along, fixed, length in ((2, xs, sz), (0, zs, sx)):         # lines along z at each x, along x at each z
+        u = np.linspace(0.0, length, int(np.ceil(length / step)) + 1)
+        for c in fixed:
+            p = np.zeros((len(u), 3))
+            p[:, along] = u
+            p[:, 2 - along] = c
+            p[:, 1] = shapes.drawn_ground(p[:, 0], p[:, 2]) + y
+            segs.append(np.stack([p[:-1], p[1:]], axis=1))
+    return np.concatenate(segs).astype(np.float32).reshape(-1, 3)
 
 
 def air_ranges(layout, show_buildings):

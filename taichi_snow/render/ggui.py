@@ -6,7 +6,11 @@ boxes, the mover spheres (same list and radii as the canvas), free air red and f
 (AIR_RADIUS spacings, the same ranges), snow (RenderOptions.snow_size: soft layered flakes with a tail,
 faded toward the sky far away, or with show_vectors the seed's balls and velocity vectors), the snow
 cover (render/cover.py's mesh, rebuilt as it changes; it hides the ground's grid) and, on grid
-air, the wind's arrows on a slice (wind.wind_slice, the same segments and colours). The
+air, the wind's arrows on a slice (wind.wind_slice, the same segments and colours). A scene with
+mesh buildings or a terrain (render/shapes.py) adds the meshes to the boxes' mesh (flat shaded, in
+BUILDING), puts the terrain (smooth normals, fogged per vertex like the ground; its skirt down to
+the plane) in the footprint's place with the grid lines following it, stands the cover's quads on
+it, and draws the snow on mesh roofs on the roofs' own faces (cover.roof_mesh). The
 light is the canvas's: ambient AMBIENT and a far point light along SUN of strength 1 - AMBIENT.
 GGUI has no sky gradient, fog or shadows: the sky is one colour, SKY_FLAT. GGUI 1.7.4 draws a
 particle of radius r as a ball of r x width / height; the drawer passes r x height / width.
@@ -21,10 +25,12 @@ import taichi as ti
 from .. import runtime
 from ..runtime import fill
 from . import palette
-from .cover import cover_colours, cover_mesh, cover_of
+from .cover import (corner_floor, cover_colours, cover_mesh, cover_of, on_meshes, render_base,
+                    roof_mesh)
 from .geometry import (AIR_RADIUS, GROUND_REACH, MoverSpheres, air_particles, air_ranges, box_mesh, building_boxes,
                        flake_scale, frame_edges, ground_grid, ground_mesh)
 from .options import check_size
+from .shapes import Shapes
 from .wind import capacity, default_slice_height, grid_wind, level_colour, wind_slice
 
 LIGHT_DISTANCE = 100.0      # the point light sits this many domain sides away along SUN: nearly parallel
@@ -79,7 +85,20 @@ class GGUIDrawer:
         self.n_air = int(self.air_particles.count) if self.air_particles is not None else 0
         self._air_shown = {b: air_ranges(sim.layout, b) for b in (False, True)} if self.n_air else {}
         boxes = building_boxes(scene)
-        gv, gn, gi, on_footprint = ground_mesh(self.size)
+        self.shapes = Shapes.of(sim)             # mesh buildings and terrain, or None (render/shapes.py)
+        gv, gn, gi, on_footprint = ground_mesh(self.size, self.shapes)
+        self._cover_base = self._cover_floor = self._cover_hide = self._roof = None
+        if self.cover is not None:             # the surfaces the cover's mesh stands on
+            self._cover_base = render_base(self.cover, self.shapes)
+            if self.shapes is not None:
+                self._cover_floor = corner_floor(self.shapes, self.cover.shape, self.cover.cell)
+            if self.shapes is not None and self.shapes.has_meshes:
+                # the snow on mesh roofs on the roofs' own faces (a column's quad would stick out past
+                # a roof's edge that the columns do not follow)
+                self._cover_hide = on_meshes(self.shapes, self._cover_base, self.cover.cell, self.cover.same)
+                self._roof = self.shapes.roofs(0.5 * min(self.cover.cell))
+                if not len(self._roof[2]):
+                    self._roof = None
         self._ground_v = gv
         self._ground_base = np.where(on_footprint[:, None] > 0, palette.GROUND, palette.GROUND_OUTSIDE)
         self._fogged_from = None                   # the camera position the ground's fog was made for
@@ -91,13 +110,18 @@ class GGUIDrawer:
             self.spheres = MoverSpheres(sim, ti.f32)
             self.sphere_radius = runtime.field(ti.f32, max(1, self.spheres.n))   # as GGUI wants them
             self.n_box_idx = 0
-            if boxes:
-                self.box_v, self.box_n, self.box_i = _mesh_fields(box_mesh(boxes))
-                self.n_box_idx = len(boxes) * 36
+            # the buildings, one mesh: the boxes' quads, then the mesh buildings' faces (flat shaded)
+            v, n, i = box_mesh(boxes) if boxes else (np.zeros((0, 3), np.float32),) * 2 + (np.zeros(0, np.int32),)
+            if self.shapes is not None and self.shapes.has_meshes:
+                mv, mn, mi = self.shapes.building_soup()
+                v, n, i = np.concatenate([v, mv]), np.concatenate([n, mn]), np.concatenate([i, len(v) + mi])
+            if len(i):
+                self.box_v, self.box_n, self.box_i = _mesh_fields((v, n, i.astype(np.int32)))
+                self.n_box_idx = len(i)
             self.ground_v, self.ground_n, self.ground_i = _mesh_fields((gv, gn, gi))
             self.ground_colour = runtime.vector(3, ti.f32, len(gv))
             # the ground's grid and the domain frame, in one lines call (thin and thick lines alike)
-            grid, frame = ground_grid(self.size, self.spacing), frame_edges(self.size).reshape(-1, 3)
+            grid, frame = ground_grid(self.size, self.spacing, self.shapes), frame_edges(self.size).reshape(-1, 3)
             self.lines = _lines_field(np.concatenate([grid, frame]))
             self.n_grid_lines, self.n_frame_lines = len(grid), len(frame)
             self.line_colour = runtime.vector(3, ti.f32, len(grid) + len(frame))
@@ -114,6 +138,13 @@ class GGUIDrawer:
                 self.cover_i = runtime.field(ti.i32, 6 * m * n)
                 fill(self.cover_i, (4 * np.arange(m * n, dtype=np.int32)[:, None]
                                     + np.array([0, 1, 2, 0, 2, 3], np.int32)).ravel())
+                if self._roof is not None:
+                    nv = len(self._roof[0])
+                    self.roof_v = runtime.vector(3, ti.f32, nv)
+                    self.roof_n = runtime.vector(3, ti.f32, nv)
+                    self.roof_c = runtime.vector(4, ti.f32, nv)
+                    self.roof_i = runtime.field(ti.i32, 3 * len(self._roof[2]))
+                    fill(self.roof_i, self._roof[2].ravel().astype(np.int32))
             self.wind_v = runtime.vector(3, ti.f32, 2 * max(1, self.wind_capacity))
             self.wind_c = runtime.vector(3, ti.f32, 2 * max(1, self.wind_capacity))
 
@@ -159,12 +190,20 @@ class GGUIDrawer:
         top = c.top.to_numpy()
         key = self._cover_for
         if key is None or not (np.array_equal(top, key[0]) and np.array_equal(eye, key[1]) and sides == key[2]):
-            v, nrm, alpha, _ = cover_mesh(c.base.to_numpy(), top * c.dq, c.cell, c.same)
+            v, nrm, alpha, _ = cover_mesh(self._cover_base, top * c.dq, c.cell, c.same, self._cover_floor,
+                                          self._cover_hide)
             self.cover_v.from_numpy(v)
             self.cover_n.from_numpy(nrm)
             self.cover_c.from_numpy(cover_colours(v, alpha, eye, self.size, sides))
+            if self._roof is not None:
+                v, nrm, alpha = roof_mesh(self._roof, self._cover_base, top * c.dq, c.cell, c.same)
+                self.roof_v.from_numpy(v)
+                self.roof_n.from_numpy(nrm)
+                self.roof_c.from_numpy(cover_colours(v, alpha, eye, self.size, sides))
             self._cover_for = (top, eye, sides)
         scene.mesh(self.cover_v, self.cover_i, self.cover_n, per_vertex_color=self.cover_c)
+        if self._roof is not None:
+            scene.mesh(self.roof_v, self.roof_i, self.roof_n, per_vertex_color=self.roof_c)
 
     def _fog_ground(self, eye, sides=palette.FOG_SIDES):
         """The ground's vertex colours, fogged by their distance from the eye as the canvas does, and

@@ -56,29 +56,71 @@ class Shapes:
             return np.zeros(np.broadcast(np.asarray(x), np.asarray(z)).shape)
         return terrains.height_at(self.heights, self.size, x, z)
 
-    def floor(self, x, z):
-        """The highest solid surface over points (x, z): the terrain, a box's top or a mesh's top
-        (rays cast down on the placed meshes), whichever is highest."""
+    def drawn_ground(self, x, z):
+        """The terrain's height at points (x, z) as its triangles (terrain_mesh) draw it: piecewise
+        linear, a few millimetres off the bilinear `ground` inside a cell, where GGUI's cover and grid
+        lines must stand above it. 0 without terrain."""
+        if self.heights is None:
+            return np.zeros(np.broadcast(np.asarray(x), np.asarray(z)).shape)
+        v, _ = surfaces.height_grid_mesh(self.heights, self.size)
+        nx, nz = self.heights.shape
+        grid = v.reshape(nx + 2, nz + 2, 3)
+        xs, zs, hp = grid[:, 0, 0], grid[0, :, 2], grid[:, :, 1]
         x, z = np.broadcast_arrays(np.asarray(x, float), np.asarray(z, float))
-        out = self.ground(x, z).astype(float)
+        i = np.clip(np.searchsorted(xs, x, side="right") - 1, 0, nx)
+        k = np.clip(np.searchsorted(zs, z, side="right") - 1, 0, nz)
+        tx = np.clip((x - xs[i]) / (xs[i + 1] - xs[i]), 0.0, 1.0)
+        tz = np.clip((z - zs[k]) / (zs[k + 1] - zs[k]), 0.0, 1.0)
+        ha, hb, hc, hd = hp[i, k], hp[i + 1, k], hp[i + 1, k + 1], hp[i, k + 1]
+        lower = tx + tz <= 1.0               # the triangle (a, d, b) of the cell, else (b, d, c)
+        return np.where(lower, ha + tx * (hb - ha) + tz * (hd - ha),
+                        hc + (1.0 - tx) * (hd - hc) + (1.0 - tz) * (hb - hc))
+
+    def floor(self, x, z):
+        """The highest solid surface over points (x, z) as drawn: the terrain (drawn_ground), a box's
+        top or a mesh's top (rays cast down on the placed meshes), whichever is highest."""
+        x, z = np.broadcast_arrays(np.asarray(x, float), np.asarray(z, float))
+        out = self.drawn_ground(x, z).astype(float)
         for lo, hi in self.boxes:
             on = (x >= lo[0]) & (x <= hi[0]) & (z >= lo[2]) & (z <= hi[2])
             out = np.where(on, np.maximum(out, hi[1]), out)
-        if self.meshes:
-            flat = np.stack([x.ravel(), z.ravel()], 1)
-            top = np.full(len(flat), -np.inf)
-            for _, m in self.meshes:
-                lo, hi = m.bounds
-                sel = np.flatnonzero((flat[:, 0] >= lo[0]) & (flat[:, 0] <= hi[0])
-                                     & (flat[:, 1] >= lo[2]) & (flat[:, 1] <= hi[2]))
-                if len(sel) == 0:
-                    continue
-                o = np.stack([flat[sel, 0], np.full(len(sel), hi[1] + 1.0), flat[sel, 1]], 1)
-                d = np.tile([0.0, -1.0, 0.0], (len(sel), 1))
-                locs, rays, _ = m.ray.intersects_location(o, d, multiple_hits=False)
-                np.maximum.at(top, sel[rays], locs[:, 1])
-            out = np.maximum(out, top.reshape(out.shape))
-        return out
+        return np.maximum(out, self.mesh_top(x, z))
+
+    def mesh_top(self, x, z):
+        """The highest mesh building's top over points (x, z) (rays cast down), -inf where none."""
+        x, z = np.broadcast_arrays(np.asarray(x, float), np.asarray(z, float))
+        flat = np.stack([x.ravel(), z.ravel()], 1)
+        top = np.full(len(flat), -np.inf)
+        for _, m in self.meshes:
+            lo, hi = m.bounds
+            sel = np.flatnonzero((flat[:, 0] >= lo[0]) & (flat[:, 0] <= hi[0])
+                                 & (flat[:, 1] >= lo[2]) & (flat[:, 1] <= hi[2]))
+            if len(sel) == 0:
+                continue
+            o = np.stack([flat[sel, 0], np.full(len(sel), hi[1] + 1.0), flat[sel, 1]], 1)
+            d = np.tile([0.0, -1.0, 0.0], (len(sel), 1))
+            locs, rays, _ = m.ray.intersects_location(o, d, multiple_hits=False)
+            np.maximum.at(top, sel[rays], locs[:, 1])
+        return top.reshape(x.shape)
+
+    def roofs(self, max_edge, up=0.35):
+        """The mesh buildings' upward faces (normal's y above `up`), cut into triangles no longer
+        than max_edge along any side, one mesh: (vertices (n, 3), vertex normals (n, 3), faces)."""
+        import trimesh
+        vs, ns, fs, base = [], [], [], 0
+        for _, m in self.meshes:
+            keep = np.flatnonzero(m.face_normals[:, 1] > up)
+            if len(keep) == 0:
+                continue
+            v, f = trimesh.remesh.subdivide_to_size(m.vertices, m.faces[keep], max_edge)
+            part = trimesh.Trimesh(v, f, process=True)
+            vs.append(np.asarray(part.vertices, float))
+            ns.append(np.asarray(part.vertex_normals, float))
+            fs.append(np.asarray(part.faces) + base)
+            base += len(part.vertices)
+        if not vs:
+            return np.zeros((0, 3)), np.zeros((0, 3)), np.zeros((0, 3), int)
+        return np.concatenate(vs), np.concatenate(ns), np.concatenate(fs)
 
     # ------------------------------------------------------------------ meshes
     def terrain_mesh(self):

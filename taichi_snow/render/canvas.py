@@ -48,7 +48,7 @@ import taichi as ti
 from .. import runtime
 from ..runtime import fill
 from . import bvh, palette
-from .cover import FULL_DEPTH, cover_of, render_base, slabs, surfaces
+from .cover import COVER_UP, FULL_DEPTH, cover_of, render_base, slabs, surfaces
 from .geometry import (AIR_RADIUS, MoverSpheres, air_particles, air_ranges, building_boxes, flake_scale,
                        frame_edges)
 from .options import RenderOptions, check_size
@@ -81,7 +81,6 @@ MESH_ID = 1 << 21               # a mesh face's surface id: MESH_ID + its plane'
 COVERED_ID = 1 << 23            # added to the surface id where the snow on it is mostly opaque
 TRI_EPS = 1e-5                  # barycentric slack: neighbouring triangles overlap, no pinholes on edges
 STACK = bvh.MAX_DEPTH           # the triangle hierarchy's walk keeps at most this many nodes
-COVER_UP = 0.35                 # snow lies on faces whose normal's y is above this (slopes under ~70 degrees)
 SKY_ELEVATION = 0.5             # the sky reaches its top colour at this sine of the elevation
 GRID_WIDTH = 0.03               # their least width, in spacings
 GRID_FADE = 0.35                # they fade out where a pixel covers this many spacings of ground

@@ -16,6 +16,8 @@ import numpy as np
 from . import palette
 
 FULL_DEPTH = 0.03            # m: the cover is opaque from this depth; thinner, the surface shows through
+COVER_UP = 0.35              # scenes with meshes or terrain: snow is drawn on faces whose normal's y is above
+                             # this (slopes under ~70 degrees), by both renderers
 LIFT = 0.01                  # m: GGUI's cover stands at least this far above its surface (no z-fighting)
 FLOOR_LIFT = 0.02            # ... on a terrain or a mesh roof (cover_mesh's floor), where the quads span
                              # the terrain's curvature between their corners
@@ -85,13 +87,36 @@ def _shared(a, di, dk, fill):
     return out
 
 
+CLEARANCE_SAMPLES = 5        # per column side: where the terrain is probed between the cover's corners
+
+
 def corner_floor(shapes, shape, cell):
-    """The highest solid surface (shapes.floor: terrain, box and mesh tops) at the corners of the
-    cover's columns, (m_x + 1, m_z + 1): what cover_mesh's `floor` wants."""
-    x = np.arange(shape[0] + 1) * float(cell[0])
-    z = np.arange(shape[1] + 1) * float(cell[1])
+    """What cover_mesh's `floor` and `clearance` want, (m_x + 1, m_z + 1) each: the highest solid
+    surface (shapes.floor: terrain, box and mesh tops) at the corners of the cover's columns, and
+    how far a corner must rise for the quads round it to clear the terrain between the corners (a
+    quad is flat between its corners, a hill's crest is not: the most the drawn terrain stands
+    above a quad's two triangles over the columns sharing the corner)."""
+    m, n = shape
+    cx, cz = float(cell[0]), float(cell[1])
+    x, z = np.arange(m + 1) * cx, np.arange(n + 1) * cz
     X, Z = np.meshgrid(x, z, indexing="ij")
-    return shapes.floor(X, Z)
+    floor = shapes.floor(X, Z)
+    clearance = np.zeros((m + 1, n + 1))
+    if shapes.has_terrain:
+        g = shapes.drawn_ground(X, Z)
+        h00, h01, h11, h10 = g[:-1, :-1], g[:-1, 1:], g[1:, 1:], g[1:, :-1]
+        excess = np.zeros((m, n))
+        t = np.linspace(0.0, 1.0, CLEARANCE_SAMPLES)
+        for u in t:                           # u along x, v along z; cover_mesh's triangles (0,0)-(0,1)-(1,1)
+            for v in t:                       # and (0,0)-(1,1)-(1,0)
+                quad = np.where(v >= u, h00 + v * (h01 - h00) + u * (h11 - h01),
+                                h00 + u * (h10 - h00) + v * (h11 - h10))
+                terrain = shapes.drawn_ground(X[:-1, :-1] + u * cx, Z[:-1, :-1] + v * cz)
+                excess = np.maximum(excess, terrain - quad)
+        for di in (0, 1):
+            for dk in (0, 1):
+                clearance[di:di + m, dk:dk + n] = np.maximum(clearance[di:di + m, dk:dk + n], excess)
+    return floor, clearance
 
 
 def decal_depth(points, base, depth, cell, same):
@@ -139,7 +164,7 @@ def roof_mesh(roof, base, depth, cell, same):
     return out.astype(np.float32), np.asarray(nrm, np.float32), opacity(np.maximum(d, 0.0))
 
 
-def cover_mesh(base, depth, cell, same, floor=None, hide=None):
+def cover_mesh(base, depth, cell, same, floor=None, hide=None, clearance=None):
     """GGUI's mesh of the cover: one quad per column, its four corners at the mean height of the
     columns that share the corner and stand on the column's surface (so neighbouring quads on one
     surface meet, and quads of two surfaces never do), normals from those heights' gradient, and
@@ -151,8 +176,9 @@ def cover_mesh(base, depth, cell, same, floor=None, hide=None):
     corner. A corner then stands at the mean depth over that floor where the floor lies within
     `same` of the column's base (the quads follow a hill or a pitched roof instead of stepping
     from one column's centre height to the next), else over the mean base of the columns sharing
-    it (a roof's edge: not down the wall), and at least FLOOR_LIFT above either. Columns where
-    `hide` (m_x, m_z) is true get an empty quad (all four corners at one point)."""
+    it (a roof's edge: not down the wall), and at least FLOOR_LIFT above either; a corner standing
+    on the floor rises by `clearance` (corner_floor) more. Columns where `hide` (m_x, m_z) is true
+    get an empty quad (all four corners at one point)."""
     base = np.asarray(base, float)
     depth = np.asarray(depth, float)
     m, n = base.shape
@@ -180,7 +206,10 @@ def cover_mesh(base, depth, cell, same, floor=None, hide=None):
         cb[c] = s_b / cnt
         if floor is not None:
             f = np.asarray(floor, float)[ci:ci + m, ck:ck + n]
-            under = np.where(np.abs(f - base) <= same, f, cb[c])
+            on = np.abs(f - base) <= same
+            under = np.where(on, f, cb[c])
+            if clearance is not None:
+                under = under + np.where(on, np.asarray(clearance, float)[ci:ci + m, ck:ck + n], 0.0)
             ch[c] = under + np.maximum(cd[c], FLOOR_LIFT)
     # the normal of each column's quad from its corners' heights (the mean slope along x and z),
     # averaged over the quads on one surface sharing a vertex would smooth it; per quad is enough

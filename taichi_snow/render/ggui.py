@@ -25,7 +25,7 @@ import taichi as ti
 from .. import runtime
 from ..runtime import fill
 from . import palette
-from .cover import (corner_floor, cover_colours, cover_mesh, cover_of, on_meshes, render_base,
+from .cover import (COVER_UP, corner_floor, cover_colours, cover_mesh, cover_of, on_meshes, render_base,
                     roof_mesh)
 from .geometry import (AIR_RADIUS, GROUND_REACH, MoverSpheres, air_particles, air_ranges, box_mesh, building_boxes,
                        flake_scale, frame_edges, ground_grid, ground_mesh)
@@ -87,16 +87,16 @@ class GGUIDrawer:
         boxes = building_boxes(scene)
         self.shapes = Shapes.of(sim)             # mesh buildings and terrain, or None (render/shapes.py)
         gv, gn, gi, on_footprint = ground_mesh(self.size, self.shapes)
-        self._cover_base = self._cover_floor = self._cover_hide = self._roof = None
+        self._cover_base = self._cover_floor = self._cover_clear = self._cover_hide = self._roof = None
         if self.cover is not None:             # the surfaces the cover's mesh stands on
             self._cover_base = render_base(self.cover, self.shapes)
             if self.shapes is not None:
-                self._cover_floor = corner_floor(self.shapes, self.cover.shape, self.cover.cell)
+                self._cover_floor, self._cover_clear = corner_floor(self.shapes, self.cover.shape, self.cover.cell)
             if self.shapes is not None and self.shapes.has_meshes:
                 # the snow on mesh roofs on the roofs' own faces (a column's quad would stick out past
                 # a roof's edge that the columns do not follow)
                 self._cover_hide = on_meshes(self.shapes, self._cover_base, self.cover.cell, self.cover.same)
-                self._roof = self.shapes.roofs(0.5 * min(self.cover.cell))
+                self._roof = self.shapes.roofs(0.5 * min(self.cover.cell), COVER_UP)
                 if not len(self._roof[2]):
                     self._roof = None
         self._ground_v = gv
@@ -191,7 +191,7 @@ class GGUIDrawer:
         key = self._cover_for
         if key is None or not (np.array_equal(top, key[0]) and np.array_equal(eye, key[1]) and sides == key[2]):
             v, nrm, alpha, _ = cover_mesh(self._cover_base, top * c.dq, c.cell, c.same, self._cover_floor,
-                                          self._cover_hide)
+                                          self._cover_hide, self._cover_clear)
             self.cover_v.from_numpy(v)
             self.cover_n.from_numpy(nrm)
             self.cover_c.from_numpy(cover_colours(v, alpha, eye, self.size, sides))

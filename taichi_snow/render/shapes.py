@@ -103,7 +103,7 @@ class Shapes:
             np.maximum.at(top, sel[rays], locs[:, 1])
         return top.reshape(x.shape)
 
-    def roofs(self, max_edge, up=0.35):
+    def roofs(self, max_edge, up):
         """The mesh buildings' upward faces (normal's y above `up`), cut into triangles no longer
         than max_edge along any side, one mesh: (vertices (n, 3), vertex normals (n, 3), faces)."""
         import trimesh

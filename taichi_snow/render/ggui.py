@@ -184,12 +184,14 @@ class GGUIDrawer:
             self.flake_r[j] = TAIL[0] * radius
             self.flake_c[j] = ti.Vector([rgb[0], rgb[1], rgb[2], TAIL[1] * keep * fast])
 
-    def _draw_cover(self, scene, eye, sides):
-        """The cover's mesh (render/cover.py), rebuilt when the cover, the eye or the fog changes."""
+    def _draw_cover(self, scene, eye, sides, shown=True):
+        """The cover's mesh (render/cover.py), rebuilt when the cover, the eye or the fog changes;
+        not `shown`, drawn empty (see draw)."""
         c = self.cover
-        top = c.top.to_numpy()
+        top = c.top.to_numpy() if shown else None
         key = self._cover_for
-        if key is None or not (np.array_equal(top, key[0]) and np.array_equal(eye, key[1]) and sides == key[2]):
+        if shown and (key is None or not (np.array_equal(top, key[0]) and np.array_equal(eye, key[1])
+                                          and sides == key[2])):
             v, nrm, alpha, _ = cover_mesh(self._cover_base, top * c.dq, c.cell, c.same, self._cover_floor,
                                           self._cover_hide, self._cover_clear)
             self.cover_v.from_numpy(v)
@@ -201,9 +203,11 @@ class GGUIDrawer:
                 self.roof_n.from_numpy(nrm)
                 self.roof_c.from_numpy(cover_colours(v, alpha, eye, self.size, sides))
             self._cover_for = (top, eye, sides)
-        scene.mesh(self.cover_v, self.cover_i, self.cover_n, per_vertex_color=self.cover_c)
+        scene.mesh(self.cover_v, self.cover_i, self.cover_n, per_vertex_color=self.cover_c,
+                   index_count=None if shown else 0)
         if self._roof is not None:
-            scene.mesh(self.roof_v, self.roof_i, self.roof_n, per_vertex_color=self.roof_c)
+            scene.mesh(self.roof_v, self.roof_i, self.roof_n, per_vertex_color=self.roof_c,
+                       index_count=None if shown else 0)
 
     def _fog_ground(self, eye, sides=palette.FOG_SIDES):
         """The ground's vertex colours, fogged by their distance from the eye as the canvas does, and
@@ -250,10 +254,15 @@ class GGUIDrawer:
                         vertex_offset=self.n_grid_lines, vertex_count=self.n_frame_lines)
         else:
             scene.lines(self.lines, width=LINE_WIDTH, per_vertex_color=self.line_colour)
-        if self.n_box_idx and options.show_buildings:
-            scene.mesh(self.box_v, self.box_i, self.box_n, color=palette.BUILDING)
-        if covered:
-            self._draw_cover(scene, eye, sides)
+        # GGUI reuses its buffers by the order of the calls (1.7.4): a mesh left out for a frame
+        # shifts the ones after it into other buffers, and lavapipe then drew frames without the
+        # ground now and then. So the buildings and the cover are drawn every frame, empty
+        # (index_count 0) while hidden.
+        if self.n_box_idx:
+            scene.mesh(self.box_v, self.box_i, self.box_n, color=palette.BUILDING,
+                       index_count=self.n_box_idx if options.show_buildings else 0)
+        if self.cover is not None:
+            self._draw_cover(scene, eye, sides, covered)
         if self.spheres.n:
             scene.particles(self.spheres.c, radius=self.spheres.max_radius * self._radius_scale,
                             per_vertex_radius=self.sphere_radius, color=palette.MOVER, index_count=self.spheres.n)

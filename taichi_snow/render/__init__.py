@@ -3,7 +3,8 @@
 Both draw the same things the same way: `geometry` decides what is drawn (boxes, the domain frame,
 the ground, the air shown, the mover spheres), `palette` its colours and light, `options` what a
 frame shows and the largest frame, `camera` the view, `wind` the grid air's arrows on a slice,
-`cover` the snow cover (scenes with a cover: section) as both draw it.
+`cover` the snow cover (scenes with a cover: section) as both draw it, `shapes` a scene's mesh
+buildings and terrain as both draw them (`bvh`: the canvas's hierarchy of their triangles).
 `run` holds the headless driver (stills and videos). The submodules `canvas` (CanvasRenderer) and `ggui` (GGUIDrawer, HeadlessGGUI) hold the
 renderers.
 """

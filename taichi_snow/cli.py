@@ -396,7 +396,7 @@ def _options(args, scene=None):
         if not 0 <= height <= top:
             raise FlagError("--slice-height", f"must lie in the domain's height [0, {top:g}] m, got {height:g}")
     return RenderOptions(show_air=args.show_air, show_vectors=args.vectors, show_wind=not args.no_wind,
-                         slice_height=height)
+                         show_cover=not args.no_cover, slice_height=height)
 
 
 def _render(scene, frames, out, video, every, renderer, size, arch, options, progress=True, precision="f32"):
@@ -517,6 +517,8 @@ def view_flags(q):
     q.add_argument("--show-air", action="store_true", help="show the air particles")
     q.add_argument("--vectors", action="store_true", help="show snow velocity vectors")
     q.add_argument("--no-wind", action="store_true", help="grid air: do not draw the wind arrows")
+    q.add_argument("--no-cover", action="store_true", help="scenes with a cover: do not draw the snow lying "
+                   "on the ground and the roofs (it is still simulated)")
     q.add_argument("--slice-height", type=float, metavar="M", help="grid air: height of the wind arrows' "
                    "horizontal slice, m (default: half the tallest building, else a quarter of the domain)")
 

@@ -214,6 +214,14 @@ def test_the_wind_arrows_flags_reach_the_render_options(capsys):
                                     f"got {argv[-1]}")
 
 
+
+def test_no_cover_reaches_the_render_options():
+    p = cli.build_parser()
+    scene = Scene.load(cli.scene_file("drift"))
+    assert cli._options(p.parse_args(["render", "drift"]), scene).show_cover is True
+    assert cli._options(p.parse_args(["render", "drift", "--no-cover"]), scene).show_cover is False
+    assert cli._options(p.parse_args(["run", "drift", "--no-cover"]), scene).show_cover is False
+
 def _trade(with_grid=True):
     seed = {"id": "seed", "name": "seed: paper, 4 m, 1 substep", "knobs": {"integrator": "paper"},
             "ms_per_step": 1.0, "lee_error": 0.35}

@@ -13,4 +13,4 @@ buildings:
   - {mesh: village/house_low.obj, position: [33, -0.3, 34], rotate: 30}      # 22 degree roof: keeps its snow
   - {mesh: village/barn.obj, position: [28, -0.3, 20], rotate: -15}          # 35 degree roof
 cover:  {cell: 0.5, rate: 3.0, accelerate: 60, erosion: {threshold: 5.0}}
-camera: {position: [62, 26, 70], lookat: [24, 2, 24], fov: 45}
+camera: {position: [60, 15, 64], lookat: [25, 2, 25], fov: 45}     # low enough to see the hills

@@ -10,6 +10,7 @@ taichi-snow bench stability --json bench/stability.json --plot bench/stability.p
 taichi-snow bench features --json bench/features.json --md bench/features.md
 taichi-snow bench speed --json bench/speed.json --plot bench/speed.png --md bench/speed.md   # grid rows included
 # (The grid rows alone, merged into an earlier full run: python -c "from taichi_snow.bench import speed;
-#  speed.grid_only(json_path='bench/speed.json', md_path='bench/speed.md', base_json='bench/speed.json')")
+#  speed.grid_only(json_path='bench/speed.json', md_path='bench/speed.md', base_json='bench/speed.json')";
+#  the cover rows alone the same way: speed.cover_only(...))
 # The GPU code paths on Mesa's CPU Vulkan driver (lavapipe); its times say nothing about a real GPU.
 taichi-snow bench speed --quick --arch vulkan --json bench/speed_vulkan_lavapipe.json --md bench/speed_vulkan_lavapipe.md

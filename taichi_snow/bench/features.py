@@ -79,9 +79,13 @@ def village_load_seconds(repeats=3) -> float:
     return statistics.median(out)
 
 
-def run(json_path=None, md_path=None, say=print, repeats=9, steps=40):
-    """All variants are built first and timed round-robin, so slow drifts of the machine's speed
-    fall on every variant alike; each gets the median of `repeats` runs of `steps` steps."""
+BIG = 100_000      # flakes: the variants timed in their own round-robin
+
+
+def run(json_path=None, md_path=None, say=print, repeats=15, steps=40):
+    """All variants are built first and timed round-robin (the seed-sized ones among themselves, the
+    1M-flake ones among themselves), so slow drifts of the machine's speed fall on every variant
+    alike; each gets the median of `repeats` runs of `steps` steps."""
     import statistics
     import time
 
@@ -96,12 +100,15 @@ def run(json_path=None, md_path=None, say=print, repeats=9, steps=40):
         time_steps(sim, steps=5, repeats=1)          # compile and warm up
         sims.append((name, sim))
     runs = {name: [] for name, _ in sims}
-    for _ in range(repeats):
-        for name, sim in sims:
-            t0 = time.perf_counter()
-            sim.step(steps)
-            ti.sync()
-            runs[name].append(1000 * (time.perf_counter() - t0) / steps)
+    # the seed-sized variants and the 1M-flake ones each round-robin among themselves: a second of a
+    # 1M-flake run between two millisecond runs left them 10-30 % slower and noisier (measured)
+    for group in ([s for s in sims if s[1].snow.count < BIG], [s for s in sims if s[1].snow.count >= BIG]):
+        for _ in range(repeats):
+            for name, sim in group:
+                t0 = time.perf_counter()
+                sim.step(steps)
+                ti.sync()
+                runs[name].append(1000 * (time.perf_counter() - t0) / steps)
     rows = []
     for name, sim in sims:
         ms = statistics.median(runs[name])
@@ -109,7 +116,8 @@ def run(json_path=None, md_path=None, say=print, repeats=9, steps=40):
         say(f"features: {name}: {ms:.3f} ms/step")
         sim.close()
     base = rows[0]["ms_per_step"]
-    lines = [f"Machine: {machine()}", "", f"| variant | ms/step (median of {repeats}, round-robin) | vs base | compiled in |",
+    lines = [f"Machine: {machine()}", "", f"| variant | ms/step (median of {repeats}, round-robin among the "
+             "seed-sized variants, and among the 1M ones) | vs base | compiled in |",
              "|---|---|---|---|"]
     for r in rows:
         lines.append(f"| {r['variant']} | {r['ms_per_step']:.3f} | {r['ms_per_step'] / base:.2f}x | "

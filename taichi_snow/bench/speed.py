@@ -218,6 +218,16 @@ def grid_only(json_path=None, md_path=None, base_json=None, quick=False, arch="c
     return out, write_outputs(out, markdown(out), json_path, md_path)
 
 
+def cover_only(json_path=None, md_path=None, base_json=None, arch="cpu", say=print):
+    """The cover rows alone, merged into an earlier full run's results (base_json) when given."""
+    import json
+    out = json.loads(open(base_json).read()) if base_json else {"machine": machine(), "arch": arch}
+    runtime.ensure(arch)
+    out["cover"] = cover_rows(COVER_SIZES, arch, say=say)
+    out["cover_machine"] = f"{machine(runtime.current_arch_name())}, {load_note()}"
+    return out, write_outputs(out, markdown(out), json_path, md_path)
+
+
 def run(json_path=None, plot_path=None, md_path=None, quick=False, arch="cpu", say=print):
     sizes = [("paper", (13, 8, 13), 1000), ("32x16x32 + 100k", (32, 16, 32), 100_000)]
     warm = 24 if quick else WARM_STEPS
@@ -337,6 +347,8 @@ def markdown(out):
         L += grid_markdown(out)
     if out.get("cover"):
         L += ["", "## The snow cover's share (a cover with erosion on the building scene; target at most 10 %)", "",
+              f"Machine: {out.get('cover_machine', out['machine'])}. Each pair timed round-robin in one run "
+              "(median of 7), after 24 steps of warm-up.", "",
               "| size | ms/step without | with the cover | the cover's share | cover phase ms (profiled) |",
               "|---|---|---|---|---|"]
         L += [f"| {r['size']} | {r['ms_without']:.2f} | {r['ms_with']:.2f} | {100 * r['share']:.0f} % | "

@@ -564,19 +564,7 @@ class CanvasRenderer:
         cv = self.cover
         depth = -1.0
         if 0.0 <= x <= self.size[0] and 0.0 <= z <= self.size[2]:
-            fx = x / ti.static(cv.cell[0]) - 0.5
-            fz = z / ti.static(cv.cell[1]) - 0.5
-            i0 = ti.cast(ti.floor(fx), ti.i32)
-            k0 = ti.cast(ti.floor(fz), ti.i32)
-            tx, tz = fx - i0, fz - k0
-            acc, wsum = 0.0, 0.0
-            for di, dk in ti.static(((0, 0), (1, 0), (0, 1), (1, 1))):
-                i = ti.min(ti.max(i0 + di, 0), ti.static(cv.shape[0] - 1))
-                k = ti.min(ti.max(k0 + dk, 0), ti.static(cv.shape[1] - 1))
-                w = (tx if di else 1.0 - tx) * (tz if dk else 1.0 - tz)
-                if ti.abs(self.cover_rbase[i, k] - level) <= ti.static(cv.same):
-                    acc += w * ti.cast(cv.top[i, k], float)
-                    wsum += w
+            acc, wsum = self._blend(x, z, level, self.cover_rbase)
             if wsum > 1e-6:
                 depth = acc / wsum * ti.static(cv.dq)
         return depth
@@ -607,6 +595,26 @@ class CanvasRenderer:
 
     # ---------------------------------------------------------------- the snow cover (render/cover.py)
     @ti.func
+    def _blend(self, x, z, level, bases: ti.template()):
+        """(acc, wsum): the bilinear weights of the four column centres nearest (x, z) whose surface
+        (`bases`) lies within the cover's `same` of `level`, summed, and their quanta so weighted."""
+        cv = self.cover
+        fx = x / ti.static(cv.cell[0]) - 0.5
+        fz = z / ti.static(cv.cell[1]) - 0.5
+        i0 = ti.cast(ti.floor(fx), ti.i32)
+        k0 = ti.cast(ti.floor(fz), ti.i32)
+        tx, tz = fx - i0, fz - k0
+        acc, wsum = 0.0, 0.0
+        for di, dk in ti.static(((0, 0), (1, 0), (0, 1), (1, 1))):
+            i = ti.min(ti.max(i0 + di, 0), ti.static(cv.shape[0] - 1))
+            k = ti.min(ti.max(k0 + dk, 0), ti.static(cv.shape[1] - 1))
+            w = (tx if di else 1.0 - tx) * (tz if dk else 1.0 - tz)
+            if ti.abs(ti.cast(bases[i, k], float) - level) <= ti.static(cv.same):
+                acc += w * ti.cast(cv.top[i, k], float)
+                wsum += w
+        return acc, wsum
+
+    @ti.func
     def _cover_depth(self, x, z, level):
         """Metres of snow at (x, z) on the surface at height `level`: the bilinear blend of the four
         nearest column centres, over those on that surface only (renormalised); -1 where (x, z)'s
@@ -616,19 +624,7 @@ class CanvasRenderer:
         if 0.0 <= x <= self.size[0] and 0.0 <= z <= self.size[2]:
             c = cv.column(ti.Vector([x, 0.0, z]))
             if ti.abs(ti.cast(cv.base[c], float) - level) <= ti.static(cv.same):
-                fx = x / ti.static(cv.cell[0]) - 0.5
-                fz = z / ti.static(cv.cell[1]) - 0.5
-                i0 = ti.cast(ti.floor(fx), ti.i32)
-                k0 = ti.cast(ti.floor(fz), ti.i32)
-                tx, tz = fx - i0, fz - k0
-                acc, wsum = 0.0, 0.0
-                for di, dk in ti.static(((0, 0), (1, 0), (0, 1), (1, 1))):
-                    i = ti.min(ti.max(i0 + di, 0), ti.static(cv.shape[0] - 1))
-                    k = ti.min(ti.max(k0 + dk, 0), ti.static(cv.shape[1] - 1))
-                    w = (tx if di else 1.0 - tx) * (tz if dk else 1.0 - tz)
-                    if ti.abs(ti.cast(cv.base[i, k], float) - level) <= ti.static(cv.same):
-                        acc += w * ti.cast(cv.top[i, k], float)
-                        wsum += w
+                acc, wsum = self._blend(x, z, level, cv.base)
                 depth = acc / ti.max(wsum, 1e-6) * ti.static(cv.dq)
         return depth
 

@@ -297,13 +297,6 @@ def make_ti_camera(cam, far=1e4):
     return c
 
 
-# GGUI 1.7.4 on lavapipe, in the test suite under pytest-xdist, once in a while hands back a frame
-# holding only the clear colour (seen twice in clean-clone runs, never reproduced alone or under CPU
-# load). A scene's frame always shows its ground, so such a frame is drawn again, up to this many times
-# in all; one that stays blank is returned as it is.
-BLANK_TRIES = 3
-
-
 class HeadlessGGUI:
     """An offscreen GGUI window that renders frames to (H, W, 3) uint8 arrays."""
 
@@ -320,14 +313,11 @@ class HeadlessGGUI:
             if self.drawer is not None:
                 self.drawer.close()
             self.drawer = GGUIDrawer(sim)
+        self.canvas.set_background_color(palette.SKY_FLAT)
         far = 4.0 * GROUND_REACH * float(np.max(sim.scene.domain.size))
-        for _ in range(BLANK_TRIES):
-            self.canvas.set_background_color(palette.SKY_FLAT)
-            self.drawer.draw(self.scene, make_ti_camera(camera, far), options, self.width / self.height)
-            self.canvas.scene(self.scene)
-            img = self.window.get_image_buffer_as_numpy()     # [W, H, 4], y up; consumes the frame
-            if not np.all(img == img[0, 0]):
-                break
+        self.drawer.draw(self.scene, make_ti_camera(camera, far), options, self.width / self.height)
+        self.canvas.scene(self.scene)
+        img = self.window.get_image_buffer_as_numpy()     # [W, H, 4], y up; consumes the frame
         return (np.clip(img[:, ::-1, :3].transpose(1, 0, 2), 0, 1) * 255 + 0.5).astype(np.uint8)
 
     def close(self):

@@ -70,3 +70,44 @@ def _fresh_taichi_per_test(request):
 @pytest.fixture
 def scene_path():
     return lambda name: SCENES / f"{name}.yaml"
+
+
+# --- tests in a process of their own ----------------------------------------------------------------
+# GGUI on lavapipe (Taichi 1.7.4) keeps Vulkan state per process that earlier tests on the same xdist
+# worker can leave broken: a frame came back all sky, or with the cover unlit, about one clean-clone
+# run in three, never when the test ran alone. A test marked `own_process` is run by a child pytest
+# in a fresh interpreter (its fixtures are built there, not here) and its outcome reported here.
+CHILD = "TAICHI_SNOW_OWN_PROCESS"
+
+
+@pytest.hookimpl(tryfirst=True)
+def pytest_runtest_protocol(item, nextitem):
+    if item.get_closest_marker("own_process") is None or os.environ.get(CHILD):
+        return None
+    import subprocess
+    import sys
+    from _pytest.reports import TestReport
+    item.ihook.pytest_runtest_logstart(nodeid=item.nodeid, location=item.location)
+    env = dict(os.environ, **{CHILD: "1"})
+    args = [sys.executable, "-m", "pytest", "-q", "-rs", "-p", "no:cacheprovider", "-p", "no:xdist",
+            "-p", "no:randomly", item.nodeid]
+    try:
+        child = subprocess.run(args, cwd=ROOT, env=env, capture_output=True, text=True, timeout=900)
+        out, rc, summary = child.stdout + child.stderr, child.returncode, child.stdout
+    except subprocess.TimeoutExpired as e:
+        out, rc, summary = f"{e}\n{e.stdout or ''}", -1, ""
+    last = summary.strip().splitlines()[-1] if summary.strip() else ""
+    if rc == 0 and " skipped" in last and " passed" not in last:
+        import re
+        said = re.search(r"^SKIPPED \[\d+\] (\S+?):(\d+): (.*)$", summary, re.M)
+        outcome = "skipped"
+        longrepr = (said[1], int(said[2]), said[3]) if said else (str(item.path), item.location[1], last)
+    elif rc == 0:
+        outcome, longrepr = "passed", None
+    else:
+        outcome, longrepr = "failed", f"in its own process (exit {rc}):\n{out}"
+    report = TestReport(item.nodeid, item.location, {k: 1 for k in item.keywords}, outcome, longrepr,
+                        "call", [])
+    item.ihook.pytest_runtest_logreport(report=report)
+    item.ihook.pytest_runtest_logfinish(nodeid=item.nodeid, location=item.location)
+    return True

@@ -76,6 +76,7 @@ def colour_share(img, cam, points, colour, tol=0.2):
     return float(np.mean(ok))
 
 
+@pytest.mark.own_process
 def test_ggui_headless_draws_what_the_canvas_draws():
     """The building scene: the block in brick; the mover scene: the mover's sphere in orange at the
     canvas's radius; the ground visible under the domain; a headless GGUI renderer frees its fields."""
@@ -121,6 +122,7 @@ def test_ggui_headless_draws_what_the_canvas_draws():
         r.close()
 
 
+@pytest.mark.own_process
 def test_ggui_draws_the_grid_wind_where_the_canvas_does():
     """The same synthetic grid wind through both renderers: the arrows (cyan to yellow) cover the
     same part of the frame; hidden with show_wind off."""
@@ -151,6 +153,7 @@ def test_ggui_draws_the_grid_wind_where_the_canvas_does():
         assert abs(np.nonzero(lit)[axis].mean() - np.nonzero(ref_lit)[axis].mean()) < 6
 
 
+@pytest.mark.own_process
 def test_ggui_draws_the_cover_and_both_snow_looks():
     """The hand-made cover of test_canvas: the drift's crest and the roof white with the cover and
     not without, bare ground alike; the seed's look (show_vectors) draws a moving flake's vector in

@@ -177,6 +177,7 @@ def test_scene_without_meshes_compiles_none_of_it():
 
 
 # ---------------------------------------------------------------- GGUI
+@pytest.mark.own_process
 def test_ggui_draws_the_mesh_terrain_and_cover(world):
     """GGUI: the house's wall is brick and differs from the frame with buildings hidden, while the
     ground in front of it does not; the roof's two slopes shade apart; the ridge hides the box

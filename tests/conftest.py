@@ -109,5 +109,8 @@ def pytest_runtest_protocol(item, nextitem):
     report = TestReport(item.nodeid, item.location, {k: 1 for k in item.keywords}, outcome, longrepr,
                         "call", [])
     item.ihook.pytest_runtest_logreport(report=report)
+    # what the item before set up for this one's module and the next does not need goes now, as
+    # pytest's own protocol would tear it down after this item (else: "not torn down properly")
+    item.session._setupstate.teardown_exact(nextitem)
     item.ihook.pytest_runtest_logfinish(nodeid=item.nodeid, location=item.location)
     return True

@@ -187,11 +187,6 @@ class Snow:
     @ti.func
     def flake(self, i, sub, dt):
         g = ti.Vector([0.0, -GRAVITY, 0.0])
-        load = 0                                    # the quanta of snow it carries (with a cover)
-        if ti.static(self.erodes):
-            load = self.erosion.take(self.id[i])
-        elif ti.static(self.covers):
-            load = self.cover.quanta
         p, u = self.pos[i], self.vel[i]
         acc = ti.Vector([0.0, 0.0, 0.0, 0.0, 0.0])
         sidx, sw = ti.Matrix.zero(ti.i32, 3, 6), ti.Matrix.zero(float, 3, 3)   # the grid's stencil
@@ -256,6 +251,9 @@ class Snow:
                         if where == TOP:          # (the sheltered ground under a roof keeps what lands)
                             fate, p, u = self.erosion.fate(self.id[i], sub, c, p, u)
                     if fate == SETTLE:
+                        load = self.cover.quanta            # the quanta of snow it brings down
+                        if ti.static(self.erodes):
+                            load = self.erosion.load_of(self.id[i])
                         self.cover.deposit(p, c, load, where == LOW)
                         ground = True
                     blown = fate == BLOWN

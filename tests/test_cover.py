@@ -142,6 +142,28 @@ def test_mass_is_conserved_exactly(calm):
     assert np.isfinite(st["cover_mean_depth_m"]) and st["cover_max_depth_m"] > st["cover_mean_depth_m"] > 0
 
 
+def test_the_ceiling_skips_only_flakes_that_touch_nothing(calm):
+    """A flake above the cover's ceiling (the highest surface level and box top) skips the touch:
+    the ceiling is that maximum, and a run with the skip disabled (ceiling at infinity) lands the
+    same flakes in the same places, bit for bit."""
+    sim, _, _ = calm
+    c = sim.cover
+    assert c.ceiling[None] == pytest.approx(max(c.level.to_numpy()[..., 0].max(), ROOF["max"][1], CANOPY["max"][1]))
+    runs = []
+    for skip in (True, False):
+        s = Simulation(calm_scene())
+        steady(s, seed=2)
+        if not skip:
+            s.cover.solid_top = 1e30           # read when the step's kernels compile
+            s.cover.ceiling[None] = 1e30
+        s.step(40)
+        runs.append(s.snapshot())
+        s.close()
+    for name in ("cover_depth", "ground_depth", "snow_pos", "snow_vel"):
+        assert np.array_equal(runs[0][name], runs[1][name]), name
+    assert runs[0]["cover_depth"].max() > 0
+
+
 @pytest.fixture(scope="module", params=["particles", "grid"])
 def windy(request):
     """The building scene in its wind, with a cover, on either air model."""

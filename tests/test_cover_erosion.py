@@ -177,7 +177,7 @@ def test_a_checkpoint_carries_the_cover_and_the_flakes_loads(tmp_path):
     resumed.step(20)
     for name in ("cover_depth", "ground_depth", "snow_pos", "snow_vel"):
         assert np.array_equal(straight.snapshot()[name], resumed.snapshot()[name]), name
-    for f in ("load", "pending", "lifted", "share", "counts"):
+    for f in ("load", "lifts", "n_lifts", "lifted", "share", "counts"):
         assert np.array_equal(getattr(straight.erosion, f).to_numpy(), getattr(resumed.erosion, f).to_numpy()), f
     assert straight.stats()["snow_eroded"] > 0
     straight.close()

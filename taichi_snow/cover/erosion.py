@@ -16,15 +16,17 @@ threshold's, from `threshold`.
   - Deposition: a flake that lands settles with the probability 1 - (U / threshold)^2 (Tominaga's
     deposition factor; all of them in calm air, none above the threshold). One flake in CARRIERS
     (by its id) that does not settle is lifted again: it leaves the surface upward at its fall
-    speed or up to twice it and goes on in the wind (saltation), and in the next substep it takes
-    its share of its column's lifted snow. The other flakes that do not settle are blown on: they
-    respawn in the spawn box with their snow, which lands elsewhere later.
+    speed or up to twice it and goes on in the wind (saltation), taking its share of its column's
+    lifted snow (at the end of the cover's phase, from the list of the substep's lifts). The other
+    flakes that do not settle are blown on: they respawn in the spawn box with their snow, which
+    lands elsewhere later.
   - Every move is whole quanta: cover + lifted + what the flakes carry = snowfall delivered, exactly.
     The order of the flakes does not matter: a column's lifted snow is split evenly among the flakes
     lifted from it in a substep (the rest waits), counted with integer atomics.
   - Only the carriers' loads can differ from a flake's share (a flake that is blown on or collides
-    keeps its load, a new flake gets the share), so only they have a load and a pending column, kept
-    by id (id / CARRIERS): the other flakes read nothing more than without erosion.
+    keeps its load, a new flake gets the share), so only they have a load, kept by id (id / CARRIERS)
+    and read only when one settles: read every substep by every carrier (a random access by id, the
+    slots being sorted by place) it was most of the erosion's cost at 1M flakes (measured).
   - The wind over the cover changes slowly next to a substep: it is read, and the erosion advanced
     by ERODE_EVERY substeps at once, every ERODE_EVERY substeps; the hand-over runs every substep.
 """
@@ -82,25 +84,18 @@ class Erosion:
         self.n_carriers = max(1, -(-count // CARRIERS))   # flakes with id % CARRIERS == 0
         n = self.n_carriers
         self.load = runtime.field(ti.i32, n)              # quanta each carrier carries, by id / CARRIERS
-        self.pending = runtime.field(ti.i32, n)           # the column a carrier was lifted from, or -1
+        self.lifts = runtime.vector(2, ti.i32, n)         # this substep's lifts: (id / CARRIERS, the column's flat index)
+        self.n_lifts = runtime.field(ti.i32, ())          # ... how many (each carrier lifts at most once a substep)
         self.counts = runtime.field(ti.i32, 2)            # [flakes lifted from the cover, flakes blown on]
         fill(self.load, np.full(n, cover.quanta, np.int32))
-        fill(self.pending, np.full(n, -1, np.int32))
 
     # -- the flake's side (Snow.flake) --------------------------------------------------------------
     @ti.func
-    def take(self, fid):
-        """The load of flake `fid` (its id), a carrier's with its share of the snow lifted where it left
-        the cover."""
+    def load_of(self, fid):
+        """The quanta that flake `fid` (its id) brings down when it settles."""
         load = self.cover.quanta
         if fid % CARRIERS == 0:
-            j = fid // CARRIERS
-            k = self.pending[j]
-            if k >= 0:
-                c = ti.Vector([k // self.cover.shape[1], k % self.cover.shape[1]])
-                self.load[j] += self.share[c]
-                self.pending[j] = -1
-            load = self.load[j]
+            load = self.load[fid // CARRIERS]
         return load
 
     @ti.func
@@ -112,7 +107,7 @@ class Erosion:
     @ti.func
     def fate(self, fid, sub, c, p, u):
         """A flake that touched the top surface of column c: SETTLE, LIFT (p, u moved off the surface,
-        its share due next substep) or BLOWN."""
+        its share handed over at the end of the cover's phase) or BLOWN."""
         U = self.wind[c]
         settle = 1.0 - (U / self.threshold) ** 2
         out = SETTLE
@@ -122,7 +117,7 @@ class Erosion:
                 out = LIFT
                 p[1] = self.cover.level[c][0] + self.cover.rise(c, p, False) + LIFT_GAP
                 u[1] = self.kick * (1.0 + uniform(fid, sub, 7, self.seed))
-                self.pending[fid // CARRIERS] = c[0] * self.cover.shape[1] + c[1]
+                self.lifts[ti.atomic_add(self.n_lifts[None], 1)] = ti.Vector([fid // CARRIERS, c[0] * self.cover.shape[1] + c[1]])
                 ti.atomic_add(self.carriers[c], 1)
             ti.atomic_add(self.counts[out - 1], 1)
         return out, p, u
@@ -219,18 +214,25 @@ class Erosion:
             self.carriers[c] = 0
         self.share[c] = s
 
+    @ti.func
+    def hand_loads(self):
+        """After every column's hand-over: each flake lifted this substep takes its share (serial on
+        the CPU: a substep's lifts are few, next to a parallel launch's cost)."""
+        ti.loop_config(serialize=ti.static(runtime.on_cpu()))
+        for k in range(self.n_lifts[None]):
+            j, flat = self.lifts[k][0], self.lifts[k][1]
+            self.load[j] += self.share[flat // self.cover.shape[1], flat % self.cover.shape[1]]
+        self.n_lifts[None] = 0
+
     # -- readouts --------------------------------------------------------------------------------
     def carried(self, count) -> int:
-        """Quanta the flakes carry, their shares due included, and the quanta waiting to be carried."""
+        """Quanta the flakes carry and the quanta waiting to be carried (between steps: no share due)."""
         n = -(-count // CARRIERS)
         load = self.load.to_numpy()[:n].astype(np.int64)
-        pend = self.pending.to_numpy()[:n]
-        share = self.share.to_numpy().astype(np.int64).ravel()
-        due = int(share[pend[pend >= 0]].sum())
         others = (count - n) * self.cover.quanta          # every other flake carries one share
-        return int(load.sum()) + others + due + int(self.lifted.to_numpy().astype(np.int64).sum())
+        return int(load.sum()) + others + int(self.lifted.to_numpy().astype(np.int64).sum())
 
     def fields(self):
         return {"erosion.wind": self.wind, "erosion.near": self.near, "erosion.lifted": self.lifted, "erosion.share": self.share,
-                "erosion.carriers": self.carriers, "erosion.load": self.load, "erosion.pending": self.pending,
+                "erosion.carriers": self.carriers, "erosion.load": self.load,
                 "erosion.counts": self.counts}

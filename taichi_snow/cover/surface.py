@@ -96,6 +96,15 @@ class Cover:
         # the substep go to `top` and `low` meanwhile, so no flake's landing depends on another's
         # (that would depend on the order the threads run them in)
         self.level = runtime.vector(2, float, self.shape)
+        # the highest a flake can touch anything this substep: the top surfaces' highest level
+        # (written with `level`), the terrain's relief above a column's centre, and every box's and
+        # mesh's top; a flake above it skips `touch` (most of them: they fall from high up)
+        tops = [hi[1] for _, hi in self.boxes]
+        if self.meshes:
+            tops.append(solids.origin[1] + (solids.shape[1] - 1) * solids.pitch)
+        self.solid_top = float(max(tops, default=-1e30))
+        self.relief = float(np.ptp(solids.solids.heights)) if self.terrain else 0.0
+        self.ceiling = runtime.field(float, ())
         self.erosion = None       # the wind lifting the cover (cover/erosion.py), set by attach()
         self.erodes = False
         fill(self.base, base)
@@ -154,11 +163,14 @@ class Cover:
         low = self.ground_of(c)
         if ti.static(self.roofed):
             low += ti.cast(self.low[c], float) * self.dq
-        self.level[c] = ti.Vector([self.surface(c), low])
+        top = self.surface(c)
+        self.level[c] = ti.Vector([top, low])
+        ti.atomic_max(self.ceiling[None], top)
 
     @ti.kernel
     def freeze(self):
         """Every column's level: once, when the cover is built (then the cover's phase keeps it)."""
+        self.ceiling[None] = self.solid_top
         for i, k in ti.ndrange(*self.shape):
             self.freeze_column(ti.Vector([i, k]))
 
@@ -170,60 +182,61 @@ class Cover:
         where it touched down (NONE, TOP or LOW) and in which column c."""
         where, collided, done = NONE, 0, False
         c = ti.Vector([0, 0])
-        q = p + min_image(q - p, self.size, self.periodic)     # q in p's periodic image
-        for b in ti.static(range(len(self.boxes))):
-            lo, hi = ti.static(self.boxes[b])
-            r = ti.static(self.ranges[b])
-            if not done and lo[0] <= p[0] <= hi[0] and lo[1] <= p[1] <= hi[1] and lo[2] <= p[2] <= hi[2]:
-                done = True
-                if q[1] >= hi[1]:                 # onto the roof, in the roof's nearest column
-                    k = self.column(p)
-                    c = ti.Vector([ti.min(ti.max(k[0], r[0]), r[1]), ti.min(ti.max(k[1], r[2]), r[3])])
-                    where = TOP
-                else:                             # a face: put back on it, moving no further in
-                    crossed = False
-                    for a in ti.static((0, 2, 1)):
-                        if not crossed and q[a] < lo[a]:
-                            p[a] = lo[a] - FACE_GAP
-                            u[a] = ti.min(u[a], 0.0)
-                            crossed = True
-                        elif not crossed and q[a] > hi[a]:
-                            p[a] = hi[a] + FACE_GAP
-                            u[a] = ti.max(u[a], 0.0)
-                            crossed = True
-                    if not crossed:
-                        collided = 1
-                    for a in ti.static(range(3)):
-                        if ti.static(self.periodic[a]):
-                            p[a] = wrap(p[a], self.size[a])
-        if ti.static(self.meshes):
-            if not done:
-                d = self.solids.distance(p)
-                if d < 0.0:
-                    n = self.solids.normal(p)
-                    c = self.column(p)
-                    if n[1] > UPWARD and self.solids.distance(q) >= 0.0:    # from outside onto a surface facing up
-                        done = True
+        if p[1] <= self.ceiling[None] + ti.static(self.relief):     # else it is above everything
+            q = p + min_image(q - p, self.size, self.periodic)     # q in p's periodic image
+            for b in ti.static(range(len(self.boxes))):
+                lo, hi = ti.static(self.boxes[b])
+                r = ti.static(self.ranges[b])
+                if not done and lo[0] <= p[0] <= hi[0] and lo[1] <= p[1] <= hi[1] and lo[2] <= p[2] <= hi[2]:
+                    done = True
+                    if q[1] >= hi[1]:                 # onto the roof, in the roof's nearest column
+                        k = self.column(p)
+                        c = ti.Vector([ti.min(ti.max(k[0], r[0]), r[1]), ti.min(ti.max(k[1], r[2]), r[3])])
                         where = TOP
-                        if ti.static(self.roofed):
-                            if p[1] < self.base[c] - self.same:           # well under the column's top surface
-                                where = LOW
-                    else:           # put back outside (then it may still land below: the column's test)
-                        out = True
-                        p, u, n, out = self.solids.push_out(p, u, d)
-                        if not out:
-                            done = True
+                    else:                             # a face: put back on it, moving no further in
+                        crossed = False
+                        for a in ti.static((0, 2, 1)):
+                            if not crossed and q[a] < lo[a]:
+                                p[a] = lo[a] - FACE_GAP
+                                u[a] = ti.min(u[a], 0.0)
+                                crossed = True
+                            elif not crossed and q[a] > hi[a]:
+                                p[a] = hi[a] + FACE_GAP
+                                u[a] = ti.max(u[a], 0.0)
+                                crossed = True
+                        if not crossed:
                             collided = 1
                         for a in ti.static(range(3)):
                             if ti.static(self.periodic[a]):
                                 p[a] = wrap(p[a], self.size[a])
-        if not done:
-            c = self.column(p)
-            if ti.static(self.roofed) and self.is_roof(c) and p[1] < self.base[c]:   # under a roof
-                if p[1] <= self.level[c][1] + self.rise(c, p, True):
-                    where = LOW
-            elif p[1] <= self.level[c][0] + self.rise(c, p, False):
-                where = TOP
+            if ti.static(self.meshes):
+                if not done:
+                    d = self.solids.distance(p)
+                    if d < 0.0:
+                        n = self.solids.normal(p)
+                        c = self.column(p)
+                        if n[1] > UPWARD and self.solids.distance(q) >= 0.0:    # from outside onto a surface facing up
+                            done = True
+                            where = TOP
+                            if ti.static(self.roofed):
+                                if p[1] < self.base[c] - self.same:           # well under the column's top surface
+                                    where = LOW
+                        else:           # put back outside (then it may still land below: the column's test)
+                            out = True
+                            p, u, n, out = self.solids.push_out(p, u, d)
+                            if not out:
+                                done = True
+                                collided = 1
+                            for a in ti.static(range(3)):
+                                if ti.static(self.periodic[a]):
+                                    p[a] = wrap(p[a], self.size[a])
+            if not done:
+                c = self.column(p)
+                if ti.static(self.roofed) and self.is_roof(c) and p[1] < self.base[c]:   # under a roof
+                    if p[1] <= self.level[c][1] + self.rise(c, p, True):
+                        where = LOW
+                elif p[1] <= self.level[c][0] + self.rise(c, p, False):
+                    where = TOP
         return where, c, collided, p, u
 
     @ti.func
@@ -297,6 +310,7 @@ class Cover:
                         want[d] = ti.cast(ti.cast(want[d], ti.i64) * have // total, ti.i32)
                 for d in ti.static(range(4)):
                     self.flow[c, d] = want[d]
+        self.ceiling[None] = self.solid_top
         ti.loop_config(serialize=self.serial)
         for i, k in ti.ndrange(*self.shape):   # per column: the gathering, the erosion, the new level
             c = ti.Vector([i, k])
@@ -313,6 +327,8 @@ class Cover:
             if ti.static(self.erodes):
                 self.erosion.column(c, i * self.shape[1] + k, sub, dt)
             self.freeze_column(c)
+        if ti.static(self.erodes):
+            self.erosion.hand_loads()
 
     # -- readouts (NumPy) ----------------------------------------------------------------------
     def depths(self):
@@ -336,7 +352,7 @@ class Cover:
         self.erosion, self.erodes = erosion, True
 
     def fields(self):
-        out = {"cover.top": self.top, "cover.level": self.level}
+        out = {"cover.top": self.top, "cover.level": self.level, "cover.ceiling": self.ceiling}
         if self.roofed:
             out["cover.low"] = self.low
         return out

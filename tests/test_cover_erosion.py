@@ -83,6 +83,33 @@ def test_erosion_flux_is_the_tominaga_law_of_the_near_surface_wind(model):
     sim.close()
 
 
+@pytest.mark.parametrize("slip", ["free", "no-slip"])
+def test_the_grid_reads_the_wind_in_the_lowest_fluid_cell_over_terrain(tmp_path, slip):
+    """Hills along z (a ridge every 26 m, 9 m high: over two 4 m cells) under air moving at 8 m/s in
+    every fluid cell, the terrain's solid cells' faces enforced: every column reads U = 8 m/s, the
+    lowest fluid cell's, as over flat ground. (With no-slip ghosts the point half a cell over the
+    surface used to blend in the solid cell below wherever the terrain lies above the cell's centre
+    under it: up to half the wind lost; free-slip ghosts copy the fluid's tangential wind.)"""
+    import imageio.v2 as imageio
+    size = 52.0
+    z = (np.arange(104) + 0.5) * size / 104
+    hm = tmp_path / "hills.png"
+    row = np.rint((0.5 - 0.5 * np.cos(2 * np.pi * z / 26.0)) * 65535).astype(np.uint16)
+    imageio.imwrite(hm, np.repeat(row[::-1, None], 104, axis=1))        # z up the image, the same along x
+    d = open_field("grid").to_dict()
+    d["terrain"] = {"heightmap": str(hm), "height": 9.0}
+    d["air"]["slip"] = slip
+    sim = Simulation(Scene.from_dict(d))
+    solid = sim.grid.fluid.solid.to_numpy()
+    assert (solid != 0).any() and (solid[:, 1] != 0).any()     # GROUND cells above the lowest layer
+    uniform_air(sim, [WIND, 0.0, 0.0])
+    sim.run_phase("enforce")                                   # the solid cells' faces at rest
+    sim.run_phase("cover", dt=0.01)                            # (substep 0: the wind is read)
+    U = sim.erosion.wind.to_numpy()
+    assert U.min() > 0.99 * WIND and U.max() < 1.01 * WIND, (U.min(), U.max())
+    sim.close()
+
+
 def test_calm_air_lifts_nothing():
     sim = Simulation(open_field("grid", wind=0.0))
     c = sim.cover

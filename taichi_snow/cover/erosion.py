@@ -3,7 +3,10 @@
 The near-surface wind U is read every ERODE_EVERY substeps `height` above the snow's surface, on a
 map no finer than the air resolves (cells of the particle air's spacing or of the grid's, or the
 cover's columns where those are coarser; bilinear to each column): on the grid air, interpolated
-from the faces, `height` half a cell (the lowest fluid cells' centres over flat ground); on the
+from the faces, `height` half a cell (the lowest fluid cells' centres over flat ground; over the
+solid cells of terrain or a roof the point is raised to the first fluid cell's centre: with no-slip
+ghosts a point half a cell over a slope's staircase of GROUND cells blended in the solid cell under
+it, up to half the wind lost, measured); on the
 particle air, the w2-weighted mean of the free air particles within the snow's reach, `height` one
 lattice spacing (the first free layer over the ground). Reading it per column was 4-16 readings
 of the same blur of the air per cell, and most of the cover's cost on the particle air. The friction
@@ -171,8 +174,8 @@ class Erosion:
     @ti.func
     def near_wind(self, p):
         U = 0.0
-        if ti.static(self.on_grid):
-            v = self.air.sample(p)
+        if ti.static(self.on_grid):      # in the lowest fluid cell over the surface, at least
+            v = self.air.sample(self.air.over_solid(p))
             U = ti.sqrt(v[0] * v[0] + v[2] * v[2])
         elif ti.static(self.has_air):
             acc = ti.Vector([0.0, 0.0, 0.0])

@@ -146,6 +146,20 @@ class GridAir:
         return hit or self.mover_hit(p)
 
     @ti.func
+    def over_solid(self, p):
+        """p, raised where needed to the centre of the first fluid cell at or above it in its column:
+        a reading there interpolates fluid cells only (over terrain's or a roof's solid cells the
+        point half a cell above the surface may stand in a solid cell, whose velocity is zero)."""
+        q = p
+        if ti.static(self.fluid.solids):
+            I = self.cell_of(p)
+            top = self.fluid.shape[1] - 1
+            while I[1] < top and not self.fluid.cell_fluid(I):
+                I[1] += 1
+            q[1] = ti.max(p[1], (ti.cast(I[1], float) + 0.5) * self.h[1])
+        return q
+
+    @ti.func
     def mover_hit(self, p):
         """Whether a flake at p is within a mover's radius plus the collision distance of its centre."""
         hit = False

@@ -8,6 +8,9 @@ import numpy as np
 
 from ..scene import default_camera
 
+NEAR = 0.05        # metres; nothing nearer the camera than this is drawn
+FAR = 1e30          # a ray's "nothing hit"
+
 
 @dataclass
 class Camera:

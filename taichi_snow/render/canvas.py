@@ -1,6 +1,9 @@
 """The offscreen renderer: Taichi kernels draw a Simulation into an image, on any backend (no GGUI/Vulkan).
 
-One frame, composed in this order (all in kernels; Python only picks which kernels run):
+One frame, composed in this order (all in kernels; Python only picks which kernels run). The rays
+against the snow cover are in canvas_cover.py, those against meshes and terrain in canvas_solids.py,
+the overlays and the composite in canvas_overlays.py: mixins of CanvasRenderer, which holds the
+buffers they share.
 
 1. ``_background``: one thread per pixel casts a ray through the pixel centre, finds the nearest
    surface (``_nearest``) and shades it with that surface's function: ``_sky`` (a gradient by the
@@ -48,62 +51,35 @@ import taichi as ti
 from .. import runtime
 from ..runtime import fill
 from . import bvh, palette
-from .cover import COVER_UP, FULL_DEPTH, cover_of, render_base, slabs, surfaces
+from .camera import FAR, NEAR
+from .canvas_cover import COVER_STEP, CoverRays
+from .canvas_overlays import (AIR_FIXED, AIR_FREE, EXPOSURE, FLAKE_PEAK, FLAKE_SOFT, N_LAYERS, SNOW, TILE, VECTOR,
+                              WIND, WIRE, Overlays)
+from .canvas_solids import SolidRays
+from .cover import COVER_UP, FULL_DEPTH, cover_of, render_base, surfaces
 from .geometry import (AIR_RADIUS, MoverSpheres, air_particles, air_ranges, building_boxes, flake_scale,
                        frame_edges)
 from .options import RenderOptions, check_size
-from .shapes import MESH, SKIRT, TERRAIN, Shapes
-from .wind import LEVELS, capacity, default_slice_height, grid_wind, wind_slice
+from .shapes import MESH, SKIRT, Shapes
+from .wind import capacity, default_slice_height, grid_wind
 
-# Coverage layers, blended in this order over the opaque background.
-WIRE, AIR_FIXED, AIR_FREE, SNOW, VECTOR, WIND = range(6)
-N_LAYERS = 6
-# colour and peak opacity of each layer (the WIND layer's colour comes from its tag)
-LAYER_COLOUR = (palette.FRAME, palette.FIXED_AIR, palette.FREE_AIR, palette.SNOW, palette.VECTOR, palette.WIND_FAST)
-LAYER_ALPHA = (0.55, 0.95, 0.95, 1.0, 0.85, 1.0)
-FULL = 65535                    # coverage quantum: a fully covered pixel
-# The WIND layer keeps coverage x TAGS + tag (tag: the speed level 0..LEVELS-1, or OUTLINE), so the
-# atomic max keeps the most covering arrow and, on a tie, the fastest: any order gives the same image.
-TAGS = 256
-OUTLINE = TAGS - 1
-WIND_PX = 2.0                   # the wind arrows' width in pixels (other lines: 1), as GGUI's WIND_WIDTH
 
-NEAR = 0.05                     # metres; nothing nearer the camera than this is drawn
-FAR = 1e30
-MAX_DISC_PX = 40.0              # a flake right at the lens is capped to this radius
-MAX_LINE_STEPS = 8192
-TILE = 8                        # pixels per side of a tile of the coarse depth buffer
 
 # What a centre ray hit (the surface id adds which box face, which sphere, and whether in shadow);
 # the last three only in scenes with meshes or terrain (render/shapes.py).
 SKY_HIT, GROUND_HIT, BOX_HIT, SPHERE_HIT, TERRAIN_HIT, SKIRT_HIT, MESH_HIT = range(7)
 MESH_ID = 1 << 21               # a mesh face's surface id: MESH_ID + its plane's id (shapes.triangles)
 COVERED_ID = 1 << 23            # added to the surface id where the snow on it is mostly opaque
-TRI_EPS = 1e-5                  # barycentric slack: neighbouring triangles overlap, no pinholes on edges
-STACK = bvh.MAX_DEPTH           # the triangle hierarchy's walk keeps at most this many nodes
 SKY_ELEVATION = 0.5             # the sky reaches its top colour at this sine of the elevation
 GRID_WIDTH = 0.03               # their least width, in spacings
 GRID_FADE = 0.35                # they fade out where a pixel covers this many spacings of ground
 GROUND_SUN = 0.45               # the open ground's shade is 1 - GROUND_SUN out of the sun, 1 in it
 SPECULAR, SPECULAR_POWER = 0.45, 40     # the movers' highlight
 SHADOW_BIAS = 1e-3              # shadow rays start this far (relative) off the surface
-COVER_STEP = 0.35               # the cover's slabs are marched in steps of this many columns ...
-MAX_COVER_STEPS = 96            # ... at most this many per slab and ray,
-COVER_REDRAW = 2e-3             # m: the background is redrawn once a column's depth has changed this much
-COVER_BISECT = 6                # and the crossing refined by this many bisections
-# the snowfall look's flakes (not --vectors): a soft blob (1 - s^2)^2 of FLAKE_SOFT x the flake's
-# projected radius, at least FLAKE_MIN_PX (a smaller flake is as much fainter as its area is
-# smaller), faded by the haze, and drawn along the streak its velocity makes in EXPOSURE seconds
-FLAKE_SOFT = 0.5               # x RenderOptions.snow_size: the blob's reach, metres
-FLAKE_MIN_PX = 1.25
-FLAKE_PEAK = 0.85
-EXPOSURE = 0.035                # s
-STREAK_FADE = 0.35              # the streak's tail end keeps this share of the head's brightness
-MAX_STREAK_PX = 48.0
 
 
 @ti.data_oriented
-class CanvasRenderer:
+class CanvasRenderer(SolidRays, CoverRays, Overlays):
     """Draws one Simulation. Its buffers live in one SNode tree (runtime.arena) that close() frees.
 
     `wind`: a function returning the grid's {"grid_vel", "grid_solid"} (wind.grid_wind's form) or
@@ -267,90 +243,6 @@ class CanvasRenderer:
                 _, q, _, _ = self._walk(p, L, 0.0, FAR, boxes, True)
                 hit = q >= 0
         return hit
-
-    # ---------------------------------------------------------------- meshes and terrain (self.solid)
-    @ti.func
-    def _tri_hit(self, o, d, q, tmin, tmax):
-        """(t, u, v) where the ray o + t d crosses triangle q (Moller-Trumbore, both sides, TRI_EPS of
-        slack at the edges); t = FAR unless tmin < t < tmax."""
-        e1, e2 = self.tri_e1[q], self.tri_e2[q]
-        pv = d.cross(e2)
-        det = e1.dot(pv)
-        t, u, v = FAR, 0.0, 0.0
-        if ti.abs(det) > 1e-12:
-            inv = 1.0 / det
-            tv = o - self.tri_p0[q]
-            u = tv.dot(pv) * inv
-            if -TRI_EPS <= u <= 1.0 + TRI_EPS:
-                qv = tv.cross(e1)
-                v = d.dot(qv) * inv
-                if v >= -TRI_EPS and u + v <= 1.0 + TRI_EPS:
-                    tt = e2.dot(qv) * inv
-                    if tmin < tt < tmax:
-                        t = tt
-        return t, u, v
-
-    @ti.func
-    def _node_span(self, o, inv, k):
-        """Entry and exit t of the ray (o, 1 / d = inv) through node k's box."""
-        t0 = (self.node_lo[k] - o) * inv
-        t1 = (self.node_hi[k] - o) * inv
-        tn = ti.max(ti.max(ti.min(t0[0], t1[0]), ti.min(t0[1], t1[1])), ti.min(t0[2], t1[2]))
-        tf = ti.min(ti.min(ti.max(t0[0], t1[0]), ti.max(t0[1], t1[1])), ti.max(t0[2], t1[2]))
-        return tn, tf
-
-    @ti.func
-    def _walk(self, o, d, tmin, tmax, boxes, any_hit: ti.template()):
-        """The nearest triangle the ray o + t d meets with tmin < t < tmax (with any_hit: the first
-        found), the mesh buildings only while `boxes` (the buildings) are drawn: (t, triangle or -1,
-        u, v). The hierarchy (bvh.py) is walked nearer child first; a node is skipped once its entry
-        lies beyond the nearest hit so far."""
-        inv = ti.Vector([1.0 / (d[a] if ti.abs(d[a]) > 1e-12 else 1e-12) for a in ti.static(range(3))])
-        best, hit, bu, bv = tmax, -1, 0.0, 0.0
-        stack = ti.Vector([0] * STACK)
-        entry = ti.Vector([0.0] * STACK)
-        sp = 0
-        node = -1
-        tn, tf = self._node_span(o, inv, 0)
-        if tn <= tf and tf > tmin and tn < best:
-            node = 0
-        while node >= 0:
-            nxt = -1
-            count = self.node_n[node]
-            if count > 0:
-                first = self.node_a[node]
-                for q in range(first, first + count):
-                    if boxes != 0 or self.tri_kind[q] != MESH:
-                        t, u, v = self._tri_hit(o, d, q, tmin, best)
-                        if t < best:
-                            best, hit, bu, bv = t, q, u, v
-            else:
-                left, right = node + 1, self.node_a[node]
-                ln, lf = self._node_span(o, inv, left)
-                rn, rf = self._node_span(o, inv, right)
-                go_l = ln <= lf and lf > tmin and ln < best
-                go_r = rn <= rf and rf > tmin and rn < best
-                if go_l and go_r:
-                    near, far, t_far = left, right, rn
-                    if rn < ln:
-                        near, far, t_far = right, left, ln
-                    stack[sp] = far
-                    entry[sp] = t_far
-                    sp += 1
-                    nxt = near
-                elif go_l:
-                    nxt = left
-                elif go_r:
-                    nxt = right
-            if ti.static(any_hit):
-                if hit >= 0:
-                    nxt, sp = -1, 0
-            while nxt < 0 and sp > 0:
-                sp -= 1
-                if entry[sp] < best:
-                    nxt = stack[sp]
-            node = nxt
-        return best, hit, bu, bv
 
     # ---------------------------------------------------------------- 1. the opaque background
     @ti.func
@@ -557,162 +449,6 @@ class CanvasRenderer:
         return col, t, ident
 
     @ti.func
-    def _decal_depth(self, x, z, level):
-        """Metres of snow at (x, z) on a surface at height `level`: the bilinear blend of the four
-        nearest column centres over those whose surface (cover_rbase) lies within the cover's `same`
-        of it (renormalised); -1 where none does or off the footprint."""
-        cv = self.cover
-        depth = -1.0
-        if 0.0 <= x <= self.size[0] and 0.0 <= z <= self.size[2]:
-            acc, wsum = self._blend(x, z, level, self.cover_rbase)
-            if wsum > 1e-6:
-                depth = acc / wsum * ti.static(cv.dq)
-        return depth
-
-    @ti.func
-    def _decal(self, p, n):
-        """The snow on the surface point p (normal n, upward): its depth (<= 0: none) and the normal
-        of its top, the surface's slope plus the depth's gradient over half a column either side
-        (each sample on the surface's tangent plane)."""
-        depth = self._decal_depth(p[0], p[2], p[1])
-        ns = n
-        if depth > 0.0:
-            hx, hz = -n[0] / n[1], -n[2] / n[1]             # the surface's slope
-            e = ti.static(self.decal_step)
-            gx, gz = 0.0, 0.0
-            for q in ti.static(range(4)):                   # +x, -x, +z, -z
-                sgn = 1.0 - 2.0 * (q % 2)
-                ox = e * sgn if q < 2 else 0.0
-                oz = e * sgn if q >= 2 else 0.0
-                dq = self._decal_depth(p[0] + ox, p[2] + oz, p[1] + hx * ox + hz * oz)
-                v = dq if dq >= 0.0 else depth
-                if q < 2:
-                    gx += sgn * v
-                else:
-                    gz += sgn * v
-            ns = ti.Vector([-(hx + gx / (2.0 * e)), 1.0, -(hz + gz / (2.0 * e))]).normalized()
-        return depth, ns
-
-    # ---------------------------------------------------------------- the snow cover (render/cover.py)
-    @ti.func
-    def _blend(self, x, z, level, bases: ti.template()):
-        """(acc, wsum): the bilinear weights of the four column centres nearest (x, z) whose surface
-        (`bases`) lies within the cover's `same` of `level`, summed, and their quanta so weighted."""
-        cv = self.cover
-        fx = x / ti.static(cv.cell[0]) - 0.5
-        fz = z / ti.static(cv.cell[1]) - 0.5
-        i0 = ti.cast(ti.floor(fx), ti.i32)
-        k0 = ti.cast(ti.floor(fz), ti.i32)
-        tx, tz = fx - i0, fz - k0
-        acc, wsum = 0.0, 0.0
-        for di, dk in ti.static(((0, 0), (1, 0), (0, 1), (1, 1))):
-            i = ti.min(ti.max(i0 + di, 0), ti.static(cv.shape[0] - 1))
-            k = ti.min(ti.max(k0 + dk, 0), ti.static(cv.shape[1] - 1))
-            w = (tx if di else 1.0 - tx) * (tz if dk else 1.0 - tz)
-            if ti.abs(ti.cast(bases[i, k], float) - level) <= ti.static(cv.same):
-                acc += w * ti.cast(cv.top[i, k], float)
-                wsum += w
-        return acc, wsum
-
-    @ti.func
-    def _cover_depth(self, x, z, level):
-        """Metres of snow at (x, z) on the surface at height `level`: the bilinear blend of the four
-        nearest column centres, over those on that surface only (renormalised); -1 where (x, z)'s
-        column is on another surface or outside the footprint."""
-        cv = self.cover
-        depth = -1.0
-        if 0.0 <= x <= self.size[0] and 0.0 <= z <= self.size[2]:
-            c = cv.column(ti.Vector([x, 0.0, z]))
-            if ti.abs(ti.cast(cv.base[c], float) - level) <= ti.static(cv.same):
-                acc, wsum = self._blend(x, z, level, cv.base)
-                depth = acc / ti.max(wsum, 1e-6) * ti.static(cv.dq)
-        return depth
-
-    @ti.func
-    def _cover_gap(self, p, level):
-        """How far p stands above the snow on the surface at `level` (<= 0: in it); 1 off that surface
-        or where it holds no snow."""
-        dep = self._cover_depth(p[0], p[2], level)
-        f = 1.0
-        if dep > 0.0:
-            f = p[1] - (level + dep)
-        return f, dep
-
-    @ti.func
-    def _cover_hit(self, cam, d, t_max, boxes):
-        """The first point of cam + t d, t < t_max, inside the snow: each surface's slab (its level
-        `slab_level` up to its deepest column's top, `slab_top`) is marched in steps of COVER_STEP
-        columns and the crossing refined by COVER_BISECT bisections (one loop: one copy of the code).
-        Returns t (FAR: none), the depth there, the slab and the normal (the height field's
-        gradient over half a column either side). The slabs of roofs only while boxes are drawn."""
-        tc, depth, which, hit_level = FAR, 0.0, 0, 0.0
-        n = ti.Vector([0.0, 1.0, 0.0])
-        step = ti.static(self.cover_step)
-        for s in range(ti.static(len(self.cover_levels))):
-            level = self.slab_level[s]
-            hi = self.slab_top[s]
-            if hi > level and (boxes != 0 or level <= ti.static(self.cover.same)):
-                t0, t1 = NEAR, ti.min(t_max, tc)
-                if ti.abs(d[1]) > 1e-12:
-                    ta, tb = (level - cam[1]) / d[1], (hi - cam[1]) / d[1]
-                    t0, t1 = ti.max(t0, ti.min(ta, tb)), ti.min(t1, ti.max(ta, tb))
-                elif not (level <= cam[1] <= hi):
-                    t1 = -1.0
-                for a in ti.static((0, 2)):                  # and over the footprint
-                    if ti.abs(d[a]) > 1e-12:
-                        ta, tb = -cam[a] / d[a], (self.size[a] - cam[a]) / d[a]
-                        t0, t1 = ti.max(t0, ti.min(ta, tb)), ti.min(t1, ti.max(ta, tb))
-                    elif not (0.0 <= cam[a] <= self.size[a]):
-                        t1 = -1.0
-                if t0 <= t1:
-                    reach = (t1 - t0) * ti.sqrt(d[0] * d[0] + d[2] * d[2])
-                    m = ti.max(ti.min(ti.cast(ti.ceil(reach / step), ti.i32), MAX_COVER_STEPS), 1)
-                    found = False
-                    lo_t, hi_t = t0, t0
-                    halvings = 0
-                    for k in range(m + 1 + COVER_BISECT):
-                        t = t0 + (t1 - t0) * (k / m)
-                        if found:
-                            t = 0.5 * (lo_t + hi_t)
-                        f, _ = self._cover_gap(cam + t * d, level)
-                        if not found:
-                            if f <= 0.0:
-                                found, hi_t = True, t
-                                if k == 0:
-                                    break
-                            else:
-                                lo_t = t
-                                if k == m:
-                                    break
-                        else:
-                            if f <= 0.0:
-                                hi_t = t
-                            else:
-                                lo_t = t
-                            halvings += 1
-                            if halvings == COVER_BISECT:
-                                break
-                    if found:
-                        tc, which, hit_level = hi_t, s, level
-        if tc < FAR:
-            p = cam + tc * d
-            depth = ti.max(self._cover_depth(p[0], p[2], hit_level), 0.0)
-            e = ti.static(0.5 * self.cover_step / COVER_STEP)
-            gx, gz = 0.0, 0.0
-            for q in range(4):                              # +x, -x, +z, -z
-                sgn = 1.0 - 2.0 * (q % 2)
-                ox = e * sgn if q < 2 else 0.0
-                oz = e * sgn if q >= 2 else 0.0
-                dq = self._cover_depth(p[0] + ox, p[2] + oz, hit_level)
-                v = dq if dq >= 0.0 else depth
-                if q < 2:
-                    gx += sgn * v
-                else:
-                    gz += sgn * v
-            n = ti.Vector([-gx / (2.0 * e), 1.0, -gz / (2.0 * e)]).normalized()
-        return tc, depth, which, n
-
-    @ti.func
     def _shade_any(self, cam, d, focal, boxes, cover, look: ti.template()):
         """_shade, or in a scene with meshes or terrain _shade_solid (ti.static: one is compiled)."""
         col, t, ident = ti.Vector([0.0, 0.0, 0.0]), 0.0, 0
@@ -771,302 +507,7 @@ class CanvasRenderer:
                     acc += c
                 self.colour[i, j] = 0.25 * acc
 
-    # ---------------------------------------------------------------- 2. overlays, by coverage
-    @ti.func
-    def _plot(self, layer, x: ti.i32, y: ti.i32, w, tag):
-        if 0 <= x < self.width and 0 <= y < self.height and w > 0.0:
-            q = ti.cast(ti.min(w, 1.0) * FULL + 0.5, ti.i32)
-            if layer == WIND:
-                q = q * TAGS + tag
-            if self.cov[layer, y, x] < q:                  # a cheap read skips most atomics
-                ti.atomic_max(self.cov[layer, y, x], q)
-
-    @ti.func
-    def _visible(self, in_front, z, ii, jj):
-        """Whether an element at view depth z shows at pixel (ii, jj): in front of the whole area's
-        tiles (in_front), or else in front of that pixel's depth."""
-        visible = in_front
-        if not in_front:
-            visible = z < self.depth[ii, jj]
-        return visible
-
-    @ti.func
-    def _disc(self, layer, p, radius, cam, right, up, fwd, focal, cull: ti.template()):
-        """Splat a soft disc of `radius` metres at world point p, depth tested against the background.
-
-        Per-pixel depth reads are skipped where the flake lies in front of the nearest opaque surface
-        of every tile it touches (the common case). With `cull`, tiles whose pixels are all fully
-        covered already are counted, and a disc touching only such tiles is skipped: it could not
-        change the max, so the image stays the same whatever the order, only cheaper when dense.
-        """
-        d = p - cam
-        z = d.dot(fwd)
-        if NEAR < z < FAR:                                # also false for NaN
-            W, H = self.width, self.height
-            x = 0.5 * W + focal * d.dot(right) / z
-            y = 0.5 * H - focal * d.dot(up) / z
-            r = ti.min(ti.max(radius * focal / z, 1.0), MAX_DISC_PX)
-            soft = 1.0 + 0.12 * r                         # edge width, px: anti-aliased, a little soft
-            reach = r + 0.5 * soft
-            if x + reach > 0.0 and x - reach < W and y + reach > 0.0 and y - reach < H:
-                j0 = ti.max(ti.cast(ti.floor(x - reach), ti.i32), 0)
-                j1 = ti.min(ti.cast(ti.floor(x + reach), ti.i32), W - 1)
-                i0 = ti.max(ti.cast(ti.floor(y - reach), ti.i32), 0)
-                i1 = ti.min(ti.cast(ti.floor(y + reach), ti.i32), H - 1)
-                zmin = FAR
-                todo = not ti.static(cull)
-                for a in range(i0 // TILE, i1 // TILE + 1):
-                    for b in range(j0 // TILE, j1 // TILE + 1):
-                        zmin = ti.min(zmin, self.tile_depth[a, b])
-                        if ti.static(cull):
-                            cap = (ti.min(H, (a + 1) * TILE) - a * TILE) * (ti.min(W, (b + 1) * TILE) - b * TILE)
-                            if self.tile_full[a, b] < cap:
-                                todo = True
-                if todo:
-                    in_front = z < zmin
-                    inv_soft = 1.0 / soft
-                    for ii in range(i0, i1 + 1):
-                        dy = ii + 0.5 - y
-                        for jj in range(j0, j1 + 1):
-                            if self._visible(in_front, z, ii, jj):
-                                dx = jj + 0.5 - x
-                                c = ti.min(ti.max((r - ti.sqrt(dx * dx + dy * dy)) * inv_soft + 0.5, 0.0), 1.0)
-                                q = ti.cast(c * FULL + 0.5, ti.i32)
-                                if self.cov[layer, ii, jj] < q:       # a cheap read skips most atomics
-                                    old = ti.atomic_max(self.cov[layer, ii, jj], q)
-                                    if ti.static(cull):
-                                        if q == FULL and old < FULL:  # exactly one thread fills a pixel
-                                            ti.atomic_add(self.tile_full[ii // TILE, jj // TILE], 1)
-
-    @ti.kernel
-    def _tiles(self):
-        """The nearest opaque depth of each TILE x TILE block of pixels."""
-        for a, b in self.tile_depth:
-            m = FAR
-            for u in range(TILE):
-                for v in range(TILE):
-                    i, j = a * TILE + u, b * TILE + v
-                    if i < self.height and j < self.width:
-                        m = ti.min(m, self.depth[i, j])
-            self.tile_depth[a, b] = m
-            self.tile_full[a, b] = 0
-
-    @ti.func
-    def _line(self, a, b, layer, tag, bias, cam, right, up, fwd, focal, width: ti.template()):
-        """Rasterise the world segment a-b (Wu-style DDA, `width` px: each pixel across weighted by its
-        overlap with the line's [centre - width / 2, centre + width / 2]; at width 1, two pixels),
-        depth tested against the background with a relative `bias`; clipped at the near plane and the
-        screen, so a segment costs at most its visible length in pixels."""
-        za = (a - cam).dot(fwd)
-        zb = (b - cam).dot(fwd)
-        finite = ti.abs(za) < FAR and ti.abs(zb) < FAR       # false for NaN and infinities too
-        if finite and (za > NEAR or zb > NEAR):
-            if za <= NEAR:                                 # clip at the near plane
-                a = a + (b - a) * ((NEAR - za) / (zb - za))
-                za = NEAR
-            elif zb <= NEAR:
-                b = b + (a - b) * ((NEAR - zb) / (za - zb))
-                zb = NEAR
-            W, H = self.width, self.height
-            da, db = a - cam, b - cam
-            xa = 0.5 * W + focal * da.dot(right) / za
-            ya = 0.5 * H - focal * da.dot(up) / za
-            xb = 0.5 * W + focal * db.dot(right) / zb
-            yb = 0.5 * H - focal * db.dot(up) / zb
-            # clip to the screen (Liang-Barsky); 1/z stays linear in screen space
-            s0, s1 = 0.0, 1.0
-            ex, ey = xb - xa, yb - ya
-            ok = True
-            for k in ti.static(range(4)):
-                pk = -ex if k == 0 else (ex if k == 1 else (-ey if k == 2 else ey))
-                qk = (xa + 2.0) if k == 0 else ((W + 2.0 - xa) if k == 1 else ((ya + 2.0) if k == 2 else (H + 2.0 - ya)))
-                if ti.abs(pk) < 1e-12:
-                    if qk < 0.0:
-                        ok = False
-                else:
-                    r = qk / pk
-                    if pk < 0.0:
-                        s0 = ti.max(s0, r)
-                    else:
-                        s1 = ti.min(s1, r)
-            if ok and s0 <= s1 and ex * ex + ey * ey >= 0.25:     # shorter than half a pixel: nothing
-                ia, ib = 1.0 / za, 1.0 / zb
-                x0, y0 = xa + s0 * ex, ya + s0 * ey
-                x1, y1 = xa + s1 * ex, ya + s1 * ey
-                i0, i1 = ia + s0 * (ib - ia), ia + s1 * (ib - ia)
-                lx, ly = x1 - x0, y1 - y0
-                steep = ti.abs(ly) > ti.abs(lx)
-                n = ti.min(ti.cast(ti.ceil(ti.max(ti.abs(lx), ti.abs(ly))), ti.i32) + 1, MAX_LINE_STEPS)
-                for k in range(n):
-                    s = 0.0 if n == 1 else k / (n - 1.0)
-                    x = x0 + s * lx
-                    y = y0 + s * ly
-                    z = 1.0 / (i0 + s * (i1 - i0))
-                    major = ti.cast(ti.floor(y if steep else x), ti.i32)
-                    m = (x if steep else y) - 0.5 * width
-                    m0 = ti.floor(m)
-                    f = m - m0
-                    for side in ti.static(range(int(np.ceil(width)) + 1)):
-                        minor = ti.cast(m0, ti.i32) + side
-                        w = 0.0
-                        if ti.static(width == 1):
-                            w = (1.0 - f) if side == 0 else f
-                        else:
-                            w = ti.min(m + width, m0 + side + 1.0) - ti.max(m, m0 + side)
-                        px = minor if steep else major
-                        py = major if steep else minor
-                        if 0 <= px < W and 0 <= py < H:
-                            if z <= self.depth[py, px] * (1.0 + bias):
-                                self._plot(layer, px, py, w, tag)
-
-    @ti.kernel
-    def _wire(self, cam: ti.math.vec3, right: ti.math.vec3, up: ti.math.vec3, fwd: ti.math.vec3, focal: float):
-        for e in range(12):
-            self._line(self.edges[e, 0], self.edges[e, 1], WIRE, 0, 0.01, cam, right, up, fwd, focal, 1)
-
-    @ti.kernel
-    def _air(self, cam: ti.math.vec3, right: ti.math.vec3, up: ti.math.vec3, fwd: ti.math.vec3, focal: float,
-             radius: float, n_free: ti.i32, fixed_hi: ti.i32):
-        """Free air [0, n_free) red, fixed air [n_free, fixed_hi) purple (geometry.air_ranges)."""
-        for q in range(fixed_hi):
-            layer = AIR_FREE if q < n_free else AIR_FIXED
-            self._disc(layer, ti.cast(self.air_pos[q], float), radius, cam, right, up, fwd, focal, False)
-
-    @ti.kernel
-    def _snow(self, cam: ti.math.vec3, right: ti.math.vec3, up: ti.math.vec3, fwd: ti.math.vec3, focal: float,
-              radius: float):
-        for q in range(self.n_snow):
-            self._disc(SNOW, ti.cast(self.snow_pos[q], float), radius, cam, right, up, fwd, focal, True)
-
-    @ti.func
-    def _flake(self, p, v, radius, peak0, exposure, cam, right, up, fwd, focal):
-        """A flake in the snowfall look: a soft blob, fainter with the haze and, moving, drawn along
-        the streak from p back to p - v EXPOSURE (its tail fading to STREAK_FADE), into SNOW."""
-        d = p - cam
-        z = d.dot(fwd)
-        if NEAR < z < FAR:                                # also false for NaN
-            W, H = self.width, self.height
-            x = 0.5 * W + focal * d.dot(right) / z
-            y = 0.5 * H - focal * d.dot(up) / z
-            r = radius * focal / z
-            R = ti.min(ti.max(r, FLAKE_MIN_PX), MAX_DISC_PX)
-            peak = peak0 * ti.min(r / R, 1.0) ** 2
-            peak *= ti.exp(-d.norm() / ti.static(palette.HAZE_SIDES * (self.size[0] + self.size[1] + self.size[2])))
-            tail = p - v * exposure
-            sx, sy = 0.0, 0.0                             # the streak on the screen, head to tail
-            dt_ = tail - cam
-            zt = dt_.dot(fwd)
-            if zt > NEAR:
-                sx = 0.5 * W + focal * dt_.dot(right) / zt - x
-                sy = 0.5 * H - focal * dt_.dot(up) / zt - y
-            L = ti.sqrt(sx * sx + sy * sy)
-            if L > MAX_STREAK_PX:
-                sx, sy, L = sx * (MAX_STREAK_PX / L), sy * (MAX_STREAK_PX / L), MAX_STREAK_PX
-            peak *= 2.0 * R / (2.0 * R + 0.5 * L)         # the light spread along the streak
-            xa, xb = ti.min(x, x + sx) - R, ti.max(x, x + sx) + R
-            ya, yb = ti.min(y, y + sy) - R, ti.max(y, y + sy) + R
-            if xb > 0.0 and xa < W and yb > 0.0 and ya < H and peak * FULL >= 0.5:
-                j0 = ti.max(ti.cast(ti.floor(xa), ti.i32), 0)
-                j1 = ti.min(ti.cast(ti.floor(xb), ti.i32), W - 1)
-                i0 = ti.max(ti.cast(ti.floor(ya), ti.i32), 0)
-                i1 = ti.min(ti.cast(ti.floor(yb), ti.i32), H - 1)
-                zmin = FAR
-                for a in range(i0 // TILE, i1 // TILE + 1):
-                    for b in range(j0 // TILE, j1 // TILE + 1):
-                        zmin = ti.min(zmin, self.tile_depth[a, b])
-                in_front = z < zmin
-                inv_l2 = 1.0 / ti.max(L * L, 1e-12)
-                inv_r2 = 1.0 / (R * R)
-                for ii in range(i0, i1 + 1):
-                    py = ii + 0.5 - y
-                    for jj in range(j0, j1 + 1):
-                        if self._visible(in_front, z, ii, jj):
-                            px = jj + 0.5 - x
-                            u = 0.0
-                            if L > 1e-6:
-                                u = ti.min(ti.max((px * sx + py * sy) * inv_l2, 0.0), 1.0)
-                            ex, ey = px - u * sx, py - u * sy
-                            s2 = (ex * ex + ey * ey) * inv_r2
-                            if s2 < 1.0:
-                                c = peak * (1.0 - s2) ** 2 * (1.0 - (1.0 - STREAK_FADE) * u)
-                                q = ti.cast(c * FULL + 0.5, ti.i32)
-                                if self.cov[SNOW, ii, jj] < q:        # a cheap read skips most atomics
-                                    ti.atomic_max(self.cov[SNOW, ii, jj], q)
-
-    @ti.kernel
-    def _flakes(self, cam: ti.math.vec3, right: ti.math.vec3, up: ti.math.vec3, fwd: ti.math.vec3, focal: float,
-                radius: float, peak: float, exposure: float):
-        for q in range(self.n_snow):
-            self._flake(ti.cast(self.snow_pos[q], float), ti.cast(self.snow_vel[q], float), radius, peak, exposure,
-                        cam, right, up, fwd, focal)
-
-    @ti.kernel
-    def _vectors(self, cam: ti.math.vec3, right: ti.math.vec3, up: ti.math.vec3, fwd: ti.math.vec3, focal: float,
-                 scale: float):
-        for q in range(self.n_snow):
-            p = ti.cast(self.snow_pos[q], float)
-            v = ti.cast(self.snow_vel[q], float)
-            self._line(p, p + v * scale, VECTOR, 0, 0.005, cam, right, up, fwd, focal, 1)
-
-    @ti.kernel
-    def _wind(self, cam: ti.math.vec3, right: ti.math.vec3, up: ti.math.vec3, fwd: ti.math.vec3, focal: float,
-              n: ti.i32):
-        """The grid wind's arrows and the slice's outline (wind.wind_slice), tagged by speed level."""
-        for q in range(n):
-            self._line(self.wind_seg[q, 0], self.wind_seg[q, 1], WIND, self.wind_tag[q], 0.005,
-                       cam, right, up, fwd, focal, WIND_PX)
-
-    # ---------------------------------------------------------------- 3. composite
-    @ti.kernel
-    def _composite(self, out: ti.types.ndarray(dtype=ti.types.vector(3, ti.u8), ndim=2), layers: ti.i32):
-        for i, j in self.colour:
-            c = self.colour[i, j]
-            for l in ti.static(range(N_LAYERS)):
-                if layers & (1 << l):
-                    if ti.static(l == WIND):
-                        v = self.cov[l, i, j]
-                        a = (v // TAGS) * (LAYER_ALPHA[l] / FULL)
-                        tag = v % TAGS
-                        s = ti.min(tag / (LEVELS - 1.0), 1.0)
-                        col = ti.Vector(palette.WIND_SLOW) * (1.0 - s) + ti.Vector(palette.WIND_FAST) * s
-                        if tag == OUTLINE:
-                            col = ti.Vector(palette.FRAME)
-                        c = c * (1.0 - a) + col * a
-                    else:
-                        a = self.cov[l, i, j] * (LAYER_ALPHA[l] / FULL)
-                        c = c * (1.0 - a) + ti.Vector(LAYER_COLOUR[l]) * a
-            c = ti.min(ti.max(c, 0.0), 1.0)          # (max, min of NaN give 0 or 1 here, never NaN)
-            out[i, j] = ti.cast(c * 255.0 + 0.5, ti.u8)
-
     # ---------------------------------------------------------------- the frame
-    def _upload_wind(self, options) -> int:
-        """This frame's slice into the wind buffers; returns its segments."""
-        height = self.default_slice if options.slice_height is None else float(options.slice_height)
-        ws = self.last_slice = wind_slice(self._wind_source(), self.size, height)
-        n = len(ws["segments"])
-        seg = np.zeros((self.wind_capacity, 2, 3))
-        seg[:n] = ws["segments"]
-        tag = np.full(self.wind_capacity, OUTLINE, np.int32)
-        tag[:n] = np.where(ws["level"] < 0.0, OUTLINE, np.rint(np.clip(ws["level"], 0.0, 1.0) * (LEVELS - 1)))
-        fill(self.wind_seg, seg)
-        fill(self.wind_tag, tag)
-        return n
-
-    def _cover_frame(self):
-        """This frame's cover into slab_top; returns a key that changes when the cover has changed
-        by COVER_REDRAW somewhere since the background was last drawn (a cover growing a little each
-        step would otherwise redraw the whole background every frame, ~2/3 of a frame's time)."""
-        top = self.cover.top.to_numpy()
-        if not self.solid:                     # (with meshes or terrain no slab is marched)
-            slab = slabs(self.cover_levels, self._cover_base, top * self.cover.dq, self.cover.same)
-            if self._slab_filled is None or not np.array_equal(slab, self._slab_filled):
-                fill(self.slab_top, slab)      # current for any redraw (a moved camera redraws too)
-                self._slab_filled = slab
-        if self._cover_key is None or np.abs(top.astype(np.int64) - self._cover_key[1]).max() * self.cover.dq \
-                >= COVER_REDRAW:
-            self._cover_key = (self._cover_key[0] + 1 if self._cover_key else 0, top.astype(np.int64))
-        return self._cover_key[0]
-
     def render(self, camera, options: RenderOptions = None) -> np.ndarray:
         """The frame as a (height, width, 3) uint8 array, row 0 at the top."""
         options = RenderOptions() if options is None else options

@@ -59,7 +59,7 @@ COVER_SIZES = [("paper + cover (particle air)", (13, 8, 13), 1000, "particles"),
                ("64x16x64 + 1M + cover (grid air)", (64, 16, 64), 1_000_000, "grid")]
 
 
-def cover_rows(sizes, arch="cpu", warm=24, repeats=7, say=print):
+def cover_rows(sizes, arch="cpu", warm=24, repeats=11, say=print):
     """Per size: ms/step without and with the cover (median of `repeats`, round-robin) and its share."""
     from ..scene.model import CoverCfg, ErosionCfg
     rows = []
@@ -70,7 +70,7 @@ def cover_rows(sizes, arch="cpu", warm=24, repeats=7, say=print):
         covered = bare.replace(cover=CoverCfg(cell=COVER["cell"], accelerate=COVER["accelerate"],
                                               erosion=ErosionCfg(threshold=COVER["erosion"]["threshold"])))
         sims = [Simulation(arch=arch, scene=bare), Simulation(arch=arch, scene=covered)]
-        steps = 8 * SORT_EVERY if snow <= 1000 else 4
+        steps = 8 * SORT_EVERY if snow <= 1000 else 8
         for s in sims:
             s.step(warm)
         runs = [[], []]
@@ -348,7 +348,7 @@ def markdown(out):
     if out.get("cover"):
         L += ["", "## The snow cover's share (a cover with erosion on the building scene; target at most 10 %)", "",
               f"Machine: {out.get('cover_machine', out['machine'])}. Each pair timed round-robin in one run "
-              "(median of 7), after 24 steps of warm-up.", "",
+              "(median of 11), after 24 steps of warm-up.", "",
               "| size | ms/step without | with the cover | the cover's share | cover phase ms (profiled) |",
               "|---|---|---|---|---|"]
         L += [f"| {r['size']} | {r['ms_without']:.2f} | {r['ms_with']:.2f} | {100 * r['share']:.0f} % | "

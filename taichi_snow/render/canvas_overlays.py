@@ -59,6 +59,13 @@ class Overlays:
         return visible
 
     @ti.func
+    def _project(self, p, cam, right, up, fwd, focal):
+        """World point p seen from the camera: (p - cam, its view z, pixel x, pixel y)."""
+        d = p - cam
+        z = d.dot(fwd)
+        return d, z, 0.5 * self.width + focal * d.dot(right) / z, 0.5 * self.height - focal * d.dot(up) / z
+
+    @ti.func
     def _disc(self, layer, p, radius, cam, right, up, fwd, focal, cull: ti.template()):
         """Splat a soft disc of `radius` metres at world point p, depth tested against the background.
 
@@ -67,12 +74,9 @@ class Overlays:
         covered already are counted, and a disc touching only such tiles is skipped: it could not
         change the max, so the image stays the same whatever the order, only cheaper when dense.
         """
-        d = p - cam
-        z = d.dot(fwd)
+        d, z, x, y = self._project(p, cam, right, up, fwd, focal)
         if NEAR < z < FAR:                                # also false for NaN
             W, H = self.width, self.height
-            x = 0.5 * W + focal * d.dot(right) / z
-            y = 0.5 * H - focal * d.dot(up) / z
             r = ti.min(ti.max(radius * focal / z, 1.0), MAX_DISC_PX)
             soft = 1.0 + 0.12 * r                         # edge width, px: anti-aliased, a little soft
             reach = r + 0.5 * soft
@@ -210,12 +214,9 @@ class Overlays:
     def _flake(self, p, v, radius, peak0, exposure, cam, right, up, fwd, focal):
         """A flake in the snowfall look: a soft blob, fainter with the haze and, moving, drawn along
         the streak from p back to p - v EXPOSURE (its tail fading to STREAK_FADE), into SNOW."""
-        d = p - cam
-        z = d.dot(fwd)
+        d, z, x, y = self._project(p, cam, right, up, fwd, focal)
         if NEAR < z < FAR:                                # also false for NaN
             W, H = self.width, self.height
-            x = 0.5 * W + focal * d.dot(right) / z
-            y = 0.5 * H - focal * d.dot(up) / z
             r = radius * focal / z
             R = ti.min(ti.max(r, FLAKE_MIN_PX), MAX_DISC_PX)
             peak = peak0 * ti.min(r / R, 1.0) ** 2

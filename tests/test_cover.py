@@ -142,20 +142,30 @@ def test_mass_is_conserved_exactly(calm):
     assert np.isfinite(st["cover_mean_depth_m"]) and st["cover_max_depth_m"] > st["cover_mean_depth_m"] > 0
 
 
-def test_the_ceiling_skips_only_flakes_that_touch_nothing(calm):
-    """A flake above the cover's ceiling (the highest surface level and box top) skips the touch:
-    the ceiling is that maximum, and a run with the skip disabled (ceiling at infinity) lands the
-    same flakes in the same places, bit for bit."""
+def test_the_ceilings_skip_only_flakes_that_touch_nothing(calm):
+    """A flake above its tile's ceiling skips the touch. Each tile's ceiling is the highest surface
+    level of its columns, or a box's top where the box reaches into the tile; and a run with the skip
+    disabled (every ceiling at infinity) lands the same flakes in the same places, bit for bit."""
+    from taichi_snow.cover.ceiling import TILE
     sim, _, _ = calm
     c = sim.cover
-    assert c.ceiling[None] == pytest.approx(max(c.level.to_numpy()[..., 0].max(), ROOF["max"][1], CANOPY["max"][1]))
+    top = c.ceiling.top.to_numpy()
+    level = c.level.to_numpy()[..., 0]
+    span = TILE * c.cell[0]
+    for (i, k), t in np.ndenumerate(top):
+        h = level[i * TILE:(i + 1) * TILE, k * TILE:(k + 1) * TILE].max()
+        x0, z0 = i * span, k * span
+        reach = [b["max"][1] for b in (ROOF, CANOPY) if b["min"][0] <= x0 + span and b["max"][0] >= x0
+                 and b["min"][2] <= z0 + span and b["max"][2] >= z0]
+        assert t == pytest.approx(max([h] + reach)), (i, k)
+    assert top.min() < ROOF["max"][1] - 5.0             # the open ground's tiles: far under the roof
     runs = []
     for skip in (True, False):
         s = Simulation(calm_scene())
         steady(s, seed=2)
         if not skip:
-            s.cover.solid_top = 1e30           # read when the step's kernels compile
-            s.cover.ceiling[None] = 1e30
+            s.cover.ceiling.fixed.from_numpy(np.full(s.cover.ceiling.shape, 1e30, np.float32))
+            s.cover.freeze()
         s.step(40)
         runs.append(s.snapshot())
         s.close()

@@ -42,6 +42,7 @@ from .. import runtime
 from ..binning import min_image, wrap
 from ..runtime import fill
 from .budget import roofs
+from .ceiling import Ceiling
 
 NONE, TOP, LOW = 0, 1, 2   # where a flake touched down: nowhere, a column's top surface, the ground under a roof
 SETTLE_SHARE = 0.125   # of the excess over the angle of repose moved per sliding and neighbour
@@ -96,15 +97,8 @@ class Cover:
         # the substep go to `top` and `low` meanwhile, so no flake's landing depends on another's
         # (that would depend on the order the threads run them in)
         self.level = runtime.vector(2, float, self.shape)
-        # the highest a flake can touch anything this substep: the top surfaces' highest level
-        # (written with `level`), the terrain's relief above a column's centre, and every box's and
-        # mesh's top; a flake above it skips `touch` (most of them: they fall from high up)
-        tops = [hi[1] for _, hi in self.boxes]
-        if self.meshes:
-            tops.append(solids.origin[1] + (solids.shape[1] - 1) * solids.pitch)
-        self.solid_top = float(max(tops, default=-1e30))
-        self.relief = float(np.ptp(solids.solids.heights)) if self.terrain else 0.0
-        self.ceiling = runtime.field(float, ())
+        # per tile of columns, the highest a flake can touch anything this substep (ceiling.py)
+        self.ceiling = Ceiling(self, self.boxes, solids)
         self.erosion = None       # the wind lifting the cover (cover/erosion.py), set by attach()
         self.erodes = False
         fill(self.base, base)
@@ -163,16 +157,14 @@ class Cover:
         low = self.ground_of(c)
         if ti.static(self.roofed):
             low += ti.cast(self.low[c], float) * self.dq
-        top = self.surface(c)
-        self.level[c] = ti.Vector([top, low])
-        ti.atomic_max(self.ceiling[None], top)
+        self.level[c] = ti.Vector([self.surface(c), low])
 
     @ti.kernel
     def freeze(self):
         """Every column's level: once, when the cover is built (then the cover's phase keeps it)."""
-        self.ceiling[None] = self.solid_top
         for i, k in ti.ndrange(*self.shape):
             self.freeze_column(ti.Vector([i, k]))
+        self.ceiling.gather()
 
     # -- a flake's touch ---------------------------------------------------------------------
     @ti.func
@@ -182,7 +174,7 @@ class Cover:
         where it touched down (NONE, TOP or LOW) and in which column c."""
         where, collided, done = NONE, 0, False
         c = ti.Vector([0, 0])
-        if p[1] <= self.ceiling[None] + ti.static(self.relief):     # else it is above everything
+        if not self.ceiling.above(self.column(p), p[1]):     # else it is above everything in its tile
             q = p + min_image(q - p, self.size, self.periodic)     # q in p's periodic image
             for b in ti.static(range(len(self.boxes))):
                 lo, hi = ti.static(self.boxes[b])
@@ -310,7 +302,6 @@ class Cover:
                         want[d] = ti.cast(ti.cast(want[d], ti.i64) * have // total, ti.i32)
                 for d in ti.static(range(4)):
                     self.flow[c, d] = want[d]
-        self.ceiling[None] = self.solid_top
         ti.loop_config(serialize=self.serial)
         for i, k in ti.ndrange(*self.shape):   # per column: the gathering, the erosion, the new level
             c = ti.Vector([i, k])
@@ -327,6 +318,7 @@ class Cover:
             if ti.static(self.erodes):
                 self.erosion.column(c, i * self.shape[1] + k, sub, dt)
             self.freeze_column(c)
+        self.ceiling.gather()
         if ti.static(self.erodes):
             self.erosion.hand_loads()
 
@@ -352,7 +344,7 @@ class Cover:
         self.erosion, self.erodes = erosion, True
 
     def fields(self):
-        out = {"cover.top": self.top, "cover.level": self.level, "cover.ceiling": self.ceiling}
+        out = {"cover.top": self.top, "cover.level": self.level, "cover.ceiling": self.ceiling.top}
         if self.roofed:
             out["cover.low"] = self.low
         return out

@@ -147,12 +147,15 @@ class GridAir:
 
     @ti.func
     def over_solid(self, p):
-        """p, raised where needed to the centre of the first fluid cell at or above it in its column:
-        a reading there interpolates fluid cells only (over terrain's or a roof's solid cells the
-        point half a cell above the surface may stand in a solid cell, whose velocity is zero)."""
+        """p, raised where a reading there would blend in a solid cell: where the lower cell of its
+        vertical stencil (the cell centres around it) is solid, to the centre of the first fluid cell
+        above that one. Over a staircase of solid cells (terrain, a roof off the cells' faces) the
+        point half a cell over the surface can have a solid cell under it, whose ghost velocity (with
+        no-slip faces: minus the fluid's) is no wind the surface feels."""
         q = p
         if ti.static(self.fluid.solids):
             I = self.cell_of(p)
+            I[1] = ti.max(ti.cast(ti.floor(p[1] / self.h[1] - 0.5), ti.i32), 0)
             top = self.fluid.shape[1] - 1
             while I[1] < top and not self.fluid.cell_fluid(I):
                 I[1] += 1

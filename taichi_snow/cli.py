@@ -139,7 +139,7 @@ def check_flags(args):
 
 # -- commands ----------------------------------------------------------------------------------
 def _summary(scene) -> str:
-    from . import lattice
+    from .particles import lattice
     lay = lattice.build(scene)
     c = lay.counts()
     d = scene.domain

@@ -8,7 +8,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from . import lattice
+from .domain import periodic_axes
+from .particles import lattice
 
 # The per-chunk sums (accumulate.ChunkSums) cut their owners into this many runs, each run
 # serially in a fixed order and the runs added in order. It is fixed, not taken from the machine,
@@ -34,6 +35,11 @@ class StepConfig:
     chunks: int               # runs of the per-chunk sums where they are not atomic
 
     @property
+    def moves_air(self) -> bool:
+        """The air is simulated (particles or grid), so the wind sources drive it."""
+        return self.has_air or self.grid
+
+    @property
     def integrator(self) -> str:
         return "stable" if self.stable else "paper"
 
@@ -54,7 +60,7 @@ def build(scene, layout, on_cpu: bool = True) -> StepConfig:
         gusts=has_air and any(w.gust is not None for w in scene.wind),
         collides=has_air and bool(np.any(solid)),
         reacts=has_air and scene.snow.reaction > 0 and scene.snow.count > 0 and layout.n_free > 0,
-        periodic=tuple(bool(p) for p in lattice.periodic_axes(scene)),
+        periodic=tuple(bool(p) for p in periodic_axes(scene)),
         atomic=not on_cpu,
         chunks=CHUNKS,
     )
@@ -73,7 +79,7 @@ def _grid(scene, on_cpu: bool) -> StepConfig:
         gusts=any(w.gust is not None for w in scene.wind),
         collides=bool(scene.buildings) or bool(scene.movers),
         reacts=scene.snow.reaction > 0 and scene.snow.count > 0,
-        periodic=tuple(bool(p) for p in lattice.periodic_axes(scene)),
+        periodic=tuple(bool(p) for p in periodic_axes(scene)),
         atomic=not on_cpu,
         chunks=CHUNKS,
     )

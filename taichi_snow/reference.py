@@ -7,8 +7,10 @@ kernels' counter-based random numbers).
 import numpy as np
 from scipy.spatial import cKDTree
 
-from .lattice import BUILDING, FREE, MOVER, WALL, min_image, path_point, periodic_axes
-from .snow import GRAVITY, drag_coefficient
+from .domain import min_image, periodic_axes
+from .particles.lattice import BUILDING, FREE, MOVER, WALL
+from .paths import path_point
+from .physics import GRAVITY, scene_drag
 
 
 def _tree(points, size, periodic, reach):
@@ -55,7 +57,7 @@ def paper_step(scene, layout, state, t):
     s = float(scene.domain.spacing)
     re_a, re_s = scene.air.reach * s, scene.snow.reach * s
     cd = float(scene.snow.collision_distance)
-    alpha, nu, b, ab = scene.air.repulsion, scene.air.viscosity, drag_coefficient(scene), scene.snow.reaction
+    alpha, nu, b, ab = scene.air.repulsion, scene.air.viscosity, scene_drag(scene), scene.snow.reaction
     kind = layout.air_kind
     free = kind == FREE
     p, u = state["air_pos"].copy(), state["air_vel"].copy()

@@ -1,7 +1,7 @@
-"""One simulation: builds the particles of a Scene and runs the seed's time step (docs/model.md 2.5).
+"""One simulation: builds a Scene's air, snow and cover and runs the time step (docs/model.md 2.5).
 
-Python only orchestrates here; every equation is computed in the kernels of air.py, snow.py,
-wind.py and movers.py, run in the order of step.phases().
+Python only orchestrates here; every equation is computed in the kernels of the air model (air/),
+snow.py, cover/ and wind.py, run in the order of step.phases().
 """
 import json
 import time
@@ -9,12 +9,11 @@ import time
 import numpy as np
 import taichi as ti
 
-from . import config, lattice, runtime
-from .air import NEIGHBOURS, Air
-from .lattice import PUBLIC_KIND
-from .runtime import fill
-from .movers import Movers
+from . import air as air_models, config, runtime
 from .cover.budget import plan_for as cover_budget
+from .particles import lattice
+from .particles.lattice import PUBLIC_KIND
+from .runtime import fill
 from .presets import resolve
 from .snow import SORT_EVERY, Snow
 from .step import Step, phases
@@ -22,10 +21,8 @@ from .watchdog import READ_EVERY, Watchdog
 from .wind import Wind
 
 
-CFL = 0.2              # stable: the largest displacement in a substep, in spacings (0.5 x 0.4)
+CFL = 0.2              # stable: the largest displacement in a substep, in cells of the air (0.5 x 0.4)
 MAX_SUBSTEPS = 4096
-STIFFNESS_LIMIT = 0.5  # stable: omega h (and nu h) kept under this, h the substep
-MIN_COLLISION = 1e-3   # stable: the collision distance floor, in spacings, for the no-tunnelling limit
 CHECKPOINT_VERSION = 1
 
 
@@ -90,28 +87,17 @@ class Simulation:
             if self.solids is not None:
                 from .geometry.field import SolidField
                 self.solid_field = SolidField(self.solids)
-            self.wind = Wind(scene.wind, exact=cfg.stable) if (cfg.has_air or cfg.grid) else None
-            snow_query = max(scene.snow.reach * scene.domain.spacing, scene.snow.collision_distance)
-            self.air = Air(scene, self.layout, self.wind, snow_query, cfg) if cfg.has_air else None
-            self.grid = None                 # the grid air (air.model: grid), instead of particles
-            if cfg.grid:
-                from .grid.air import GridAir
-                self.grid = GridAir(scene, cfg, self.wind, self.solids)
-            movers = np.flatnonzero(self.layout.air_kind == lattice.MOVER)
-            first_mover = int(movers[0]) if len(movers) else len(self.layout.air_kind)
-            self.movers = (Movers(scene.movers, self.layout, first_mover, size, cfg.periodic,
-                                  self.air.pos, self.air.vel) if cfg.has_movers and cfg.has_air else None)
+            self.wind = Wind(scene.wind, exact=cfg.stable) if cfg.moves_air else None
+            self.air = air_models.build(scene, self.layout, cfg, self.wind, self.solids)   # air/base.py
             self.cover = self.erosion = None   # the snow cover (scene section cover:) and its erosion
             if scene.cover is not None:
                 from .cover.surface import Cover
                 self.cover = Cover(scene, cover_budget(scene, self._column_bases()), cfg.periodic, self.solid_field)
                 if scene.cover.erosion is not None:
                     from .cover.erosion import Erosion
-                    self.erosion = Erosion(scene, self.cover, self.grid if cfg.grid else self.air, cfg.grid,
-                                           scene.snow.count)
+                    self.erosion = Erosion(scene, self.cover, self.air, scene.snow.count)
                     self.cover.attach(self.erosion)
-            self.snow = Snow(scene, self.layout, self.grid if cfg.grid else self.air, cfg, self.cover, self.erosion,
-                             self.solid_field)
+            self.snow = Snow(scene, self.layout, self.air, cfg, self.cover, self.erosion, self.solid_field)
             self.watchdog_every = int(watchdog_every)
             self.watchdog = Watchdog(self) if self.watchdog_every > 0 else None
         if self.cover is not None:
@@ -172,28 +158,15 @@ class Simulation:
                          self.substeps_taken, self.steps_done + 1)
 
     def substeps_for_step(self) -> int:
-        """`substeps`, or for the stable integrator as many as its limits ask (MAX_SUBSTEPS at most):
-        CFL, the largest displacement in a substep under CFL x spacing; no mover moving more than
-        the collision distance in a substep; and the repulsion's stiffness, omega h under
-        STIFFNESS_LIMIT with omega^2 ~ alpha x NEIGHBOURS (and nu h under it)."""
-        n = self.substeps
-        grid_speed = self.grid.max_speed() if self.grid is not None else 0.0    # one launch, read once
-        if self.grid is not None:      # the grid's own limits (its viscosity's), for either integrator
-            n = max(n, int(self.grid.substeps(self.dt, grid_speed)))
+        """`substeps`, or as many as the air's own limits ask (air.substeps: the grid's viscosity and
+        CFL for either integrator; the particle air's stiffness and movers for the stable one), and
+        for the stable integrator the CFL limit too: the largest displacement of air or snow in a
+        substep under CFL x the air's cell. MAX_SUBSTEPS at most."""
+        n = max(self.substeps, int(self.air.substeps(self.dt, self.stable)))
         if not self.stable:
             return int(min(n, MAX_SUBSTEPS))
-        s = float(self.scene.domain.spacing) if self.grid is None else float(min(self.grid.h))
-        vmax = max(self.air.max_speed() if self.air is not None else 0.0,
-                   grid_speed,
-                   self._snow_speed() if self.snow.count else 0.0)
-        n = max(n, int(np.ceil(self.dt * vmax / (CFL * s))))
-        if self.movers is not None:   # no tunnelling: a mover moves at most the collision distance
-            vm = max(m.speed for m in self.scene.movers)
-            n = max(n, int(np.ceil(self.dt * vm / max(self.scene.snow.collision_distance, MIN_COLLISION * s))))
-        if self.air is not None:
-            omega = np.sqrt(max(float(self.air.alpha[None]), 0.0) * NEIGHBOURS)
-            n = max(n, int(np.ceil(self.dt * omega / STIFFNESS_LIMIT)),
-                    int(np.ceil(self.dt * self.scene.air.viscosity / STIFFNESS_LIMIT)))
+        vmax = max(self.air.speed_now, self._snow_speed() if self.snow.count else 0.0)
+        n = max(n, int(np.ceil(self.dt * vmax / (CFL * self.air.cfl_cell))))
         if not np.isfinite(n):
             return MAX_SUBSTEPS
         return int(min(n, MAX_SUBSTEPS))
@@ -248,14 +221,9 @@ class Simulation:
     # -- checkpoints --------------------------------------------------------------------------
     def _fields(self):
         """Every field whose value carries from one step to the next, by checkpoint name."""
-        out = {}
-        if self.air is not None:
-            out.update({"air.pos": self.air.pos, "air.vel": self.air.vel, "air.force": self.air.force,
-                        "air.alpha": self.air.alpha})
+        out = dict(self.air.fields())
         if self.wind is not None:
             out.update({"wind.vec": self.wind.vec, "wind.strength": self.wind.strength})
-        if self.grid is not None:
-            out.update(self.grid.fields())
         if self.cover is not None:
             out.update(self.cover.fields())
         if self.erosion is not None:
@@ -314,25 +282,14 @@ class Simulation:
     # -- reading the state --------------------------------------------------------------------
     def snapshot(self) -> dict:
         """NumPy copies of the state, in metres and m/s; air_kind: 0 free, 1 fixed, 2 building, 3 mover."""
-        out = {}
-        na = len(self.layout.air_pos) if self.air is not None else 0
-        if self.air is not None:
-            out["air_pos"] = self.air.pos.to_numpy()[:na].astype(np.float64)
-            out["air_vel"] = self.air.vel.to_numpy()[:na].astype(np.float64)
-            out["air_force"] = self.air.force.to_numpy()[:na].astype(np.float64)
-        else:
-            out["air_pos"] = np.zeros((0, 3))
-            out["air_vel"] = np.zeros((0, 3))
-            out["air_force"] = np.zeros((0, 3))
-        out["air_kind"] = PUBLIC_KIND[self.layout.air_kind[:na]].astype(np.int32)
+        air = self.air.snapshot()     # air_pos, air_vel, air_force, and the model's own (grid_vel, ...)
+        out = {k: air.pop(k) for k in ("air_pos", "air_vel", "air_force")}
+        out["air_kind"] = PUBLIC_KIND[self.layout.air_kind[:len(out["air_pos"])]].astype(np.int32)
         ns = self.snow.count
         order = self.snow.order()                 # flakes by their original index
         for name, field in (("snow_pos", self.snow.pos), ("snow_vel", self.snow.vel)):
             out[name] = _by_index(field, order)
-        if self.grid is not None:
-            out["grid_vel"] = self.grid.cell_velocity()            # cell-centred, (nx, ny, nz, 3)
-            out["grid_solid"] = self.grid.solid_mask()             # (nx, ny, nz) bool
-            out["grid_size"] = np.asarray(self.scene.domain.size, np.float64)   # the grid spans [0, size]
+        out.update(air)
         if self.cover is not None:   # (m_x, m_z) columns over the footprint, metres
             out["cover_depth"], out["ground_depth"] = self.cover.depths()
             out["cover_base"] = self.cover.base.to_numpy().astype(np.float64)
@@ -340,7 +297,7 @@ class Simulation:
 
     def restore(self, snap: dict):
         """Set positions and velocities from a snapshot (same scene, same particle order)."""
-        if self.air is not None:
+        if len(self.layout.air_pos):
             n = len(self.layout.air_pos)
             for name, field in (("air_pos", self.air.pos), ("air_vel", self.air.vel), ("air_force", self.air.force)):
                 if name not in snap:
@@ -363,10 +320,7 @@ class Simulation:
     def stats(self) -> dict:
         snap = self.snapshot()
         finite = all(bool(np.all(np.isfinite(v))) for v in snap.values() if v.dtype.kind == "f")
-        free = snap["air_kind"] == 0
-        speeds = np.linalg.norm(snap["air_vel"][free], axis=1) if free.any() else np.zeros(1)
-        if self.grid is not None:      # the largest cell speed
-            speeds = np.linalg.norm(snap["grid_vel"], axis=-1).ravel()
+        air = self.air.stats(snap)      # air_max_speed, and the model's own (grid_cells, divergence, ...)
         ground, collision = (int(x) for x in self.snow.respawned.to_numpy())
         mean_v = snap["snow_vel"].mean(axis=0) if self.snow.count else np.zeros(3)
         out = {
@@ -384,20 +338,13 @@ class Simulation:
             "snow_mean_velocity": [float(x) for x in mean_v],
             "snow_respawned_ground": ground,
             "snow_respawned_collision": collision,
-            "air_max_speed": float(np.max(speeds)),
+            "air_max_speed": air.pop("air_max_speed"),
             "drag_b": float(self.snow.b[None]),       # the live b (the scene's, unless changed)
             "features": list(self.features),
             "finite": finite,
             "wall_ms_per_step": self.wall_ms_per_step(),
         }
-        if self.grid is not None:
-            div_max, div_rms = self.grid.divergence()
-            out.update({
-                "grid_cells": [int(n) for n in self.grid.shape],
-                "divergence_max": float(div_max),          # 1/s, after the last projection
-                "divergence_rms": float(div_rms),
-                "pressure_iterations": float(self.grid.iterations_mean()),   # mean per solve
-            })
+        out.update(air)
         if self.cover is not None:
             out.update(self._cover_stats(snap))
         return out

@@ -24,32 +24,17 @@ Phase = namedtuple("Phase", "name cost func equations host", defaults=(False,))
 
 def phases(sim) -> list:
     """The phases of one substep of `sim`, in order; what a scene does not use is left out."""
-    air, snow, cfg = sim.air, sim.snow, sim.config
-    out = []
-    if cfg.grid:
-        out.extend(sim.grid.phases())
-    if air is not None:
-        out.append(Phase("forcing", "air", air.forcing,
-                         "(2.6) u* = u + f dt, (2.7) r* = r + u* dt; f = wind + the carried reaction"))
-        if sim.movers is not None:
-            out.append(Phase("movers", "air", sim.movers.place, "movers at their path points at t + dt"))
-        out.append(Phase("bin r*", "binning", air.grid.rebuild, "bins of r* for the repulsion"))
-        out.append(Phase("repulsion", "air", air.repulsion,
-                         "(2.8) u-hat = dt sum_j -alpha (r*_j - r*_i) w1 (and the viscosity)"))
-        out.append(Phase("correct", "air", air.correct, "(2.9) u = u* + u-hat, (2.10) r = r* + u-hat dt"))
-        if cfg.has_snow:
-            out.append(Phase("bin r", "binning", air.fine.rebuild, "bins of r^{n+1} for the snow"))
+    snow, cfg = sim.snow, sim.config
+    out = list(sim.air.phases())           # the air's own (air/base.py)
     if cfg.has_snow:
         out.append(Phase("snow", "snow", snow.advance,
-                         "(2.11) u += dt (sum_j -b (u - u_j) w2 + g), (2.12) r += u dt; the sums of (2.13)"))
+                         "(2.11) u += dt (sum_j -b (u - u_j) w2 + g), (2.12) r += u dt; the flakes' reaction given to the air"))
         if sim.cover is not None:
             out.append(Phase("cover", "cover", sim.cover.update,
                              "the cover: snow steeper than its angle of repose slides downhill, the near-surface "
                              "wind lifts it above the threshold, the surfaces' level for the next landings "
                              "(cover/surface.py, erosion.py)"))
-        if snow.sums_reaction:
-            out.append(Phase("reaction", "reaction", snow.reaction,
-                             "(2.13) f_j = sum_i -alpha_b b (u_j - u_i) w2, applied in the next substep"))
+        out.extend(sim.air.reaction_phases())   # (2.13), applied in the next substep
     if sim.watchdog is not None:
         out.append(Phase("watchdog", "watchdog", sim.watchdog.scan,
                          "finite, inside the domain, under the speed bound: a flag on the device"))

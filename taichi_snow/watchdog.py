@@ -26,8 +26,6 @@ READ_EVERY = 16           # steps between host reads of the flag (and at the end
 DOMAIN_SLACK = 1e-3       # m: a particle this far outside the box still counts as inside (rounding)
 SPEED_FACTOR = 10.0       # the speed bound is this times the scene's largest speed scale ...
 SPEED_FLOOR = 100.0       # m/s ... and at least this (bench stability's "diverged" line)
-GRAVITY = 9.81
-KINDS = ("free air", "fixed air", "building", "mover", "wall")   # by lattice kind
 
 
 class SimulationDiverged(RuntimeError):
@@ -52,8 +50,7 @@ def speed_scales(scene, strength: float = 1.0, alpha=None, b=None) -> dict:
     times `strength`), each mover's speed, the snow's fall speed (g / (b sigma); with no drag,
     free fall from the top), and the air's wave speed, omega x spacing with omega^2 = alpha x
     NEIGHBOURS (the repulsion's spring). alpha and b: live values, else the scene's."""
-    from .air import NEIGHBOURS
-    from .snow import drag_coefficient, still_air_sigma
+    from .physics import GRAVITY, NEIGHBOURS, scene_drag, scene_sigma
     out = {}
     for k, w in enumerate(scene.wind):
         v = w.velocity if w.velocity is not None else np.asarray(w.force) * w.relax
@@ -61,9 +58,9 @@ def speed_scales(scene, strength: float = 1.0, alpha=None, b=None) -> dict:
         out[f"wind[{k}]"] = float(np.linalg.norm(v)) * amp * abs(float(strength))
     for k, m in enumerate(scene.movers):
         out[f"movers[{k}]"] = float(m.speed)
-    b = drag_coefficient(scene) if b is None else float(b)
+    b = scene_drag(scene) if b is None else float(b)
     height = float(scene.domain.size[1])
-    out["fall"] = GRAVITY / (b * still_air_sigma(scene)) if b > 0 else math.sqrt(2.0 * GRAVITY * height)
+    out["fall"] = GRAVITY / (b * scene_sigma(scene)) if b > 0 else math.sqrt(2.0 * GRAVITY * height)
     if scene.air.model == "particles":
         alpha = scene.air.repulsion if alpha is None else float(alpha)
         out["air waves"] = math.sqrt(max(alpha, 0.0) * NEIGHBOURS) * float(scene.domain.spacing)
@@ -104,14 +101,12 @@ class Watchdog:
         self.worst = runtime.field(float, (2, len(QUANTITIES)))   # in that step: top speed, or distance out
         self.max_speed = runtime.field(float, ())       # the speed bound, m/s
         self.peak = runtime.field(float, ())          # the flakes' top speed^2 in the last scan; -1: none yet
-        self.n_air = sim.air.count if sim.air is not None else 0
-        self.n_free = sim.air.n_free if sim.air is not None else 0
         self.air = sim.air
-        self.grid = sim.grid               # the grid air's faces are scanned instead of particles
-        self.faces = ()                    # grid: the face fields, and where each axis's indices start
-        self.face_start = (0, 0, 0)
-        if self.grid is not None:
-            self.faces = tuple(self.grid.fluid.u)
+        watched = sim.air.particles()      # the air's particles (pos, vel, count, moving), or None
+        self.air_pos, self.air_vel, self.n_air, self.n_free = watched if watched is not None else (None, None, 0, 0)
+        self.faces = tuple(sim.air.watched_faces())   # the air's face fields (a grid), or ()
+        self.face_start = (0, 0, 0)        # where each axis's faces start in the flat index
+        if self.faces:
             sizes = [int(np.prod(f.shape)) for f in self.faces]
             self.face_start = (0, sizes[0], sizes[0] + sizes[1])
         self.serial_faces = runtime.serial(sum(int(np.prod(f.shape)) for f in self.faces))
@@ -125,7 +120,7 @@ class Watchdog:
     def update_bound(self):
         """The derived bound for the live wind strength, alpha and b (sliders change them)."""
         sim = self.sim
-        alpha = float(sim.air.alpha[None]) if sim.air is not None else None
+        alpha = sim.air.wave_alpha()
         bound = speed_bound(sim.scene, sim.wind_strength, alpha, float(sim.snow.b[None]))
         if bound != self.bound:
             self.bound = bound
@@ -190,19 +185,13 @@ class Watchdog:
                     ti.atomic_min(self.first[0, q], index)
                     ti.atomic_max(self.worst[0, q], ti.abs(v))
 
-    def _face_name(self, index):
-        """The face behind a grid index of _scan_faces: 'grid air face u[a] at (i, j, k)'."""
-        a = max(k for k in range(3) if self.face_start[k] <= index)
-        ijk = np.unravel_index(index - self.face_start[a], self.faces[a].shape)
-        return f"grid air face u[{a}] at {tuple(int(x) for x in ijk)}"
-
     @ti.func
     def scan(self, t, dt, sub, step):
         """The phase: flag step `step` if any particle is non-finite, outside, or too fast."""
         if ti.static(len(self.faces) > 0):
             self._scan_faces(step)
         if ti.static(self.n_air > 0):
-            self._scan(self.air.pos, self.air.vel, self.n_air, self.n_free, 0, step, False)
+            self._scan(self.air_pos, self.air_vel, self.n_air, self.n_free, 0, step, False)
         if ti.static(self.sim.snow.count > 0):
             self._scan(self.sim.snow.pos, self.sim.snow.vel, self.sim.snow.count, self.sim.snow.count, 1, step, True)
 
@@ -235,16 +224,16 @@ class Watchdog:
                 slot, kind = index, name
                 if who == 1:                                    # the flake's slot now
                     slot = int(np.flatnonzero(self.sim.snow.order() == index)[0])
-                elif self.grid is not None:
+                elif self.faces:
                     worst = float(self.worst[who, q])
                     value = f"up to {worst:.4g} m/s in step {step}; bound {self.bound:.4g} m/s" if q == 3 else None
-                    raise SimulationDiverged(step, self._face_name(index), index, QUANTITIES[q], value)
+                    raise SimulationDiverged(step, self.air.describe(index), index, QUANTITIES[q], value)
                 else:
-                    kind = KINDS[int(self.sim.layout.air_kind[index])]
+                    kind = self.air.describe(index)
                 worst = float(self.worst[who, q])
                 value = None
                 if q == 2:
-                    field_p = self.air.pos if who == 0 else self.sim.snow.pos
+                    field_p = self.air_pos if who == 0 else self.sim.snow.pos
                     value = (f"up to {worst:.3g} m out in step {step}; now at "
                              f"{np.round(field_p[slot].to_numpy(), 3).tolist()}")
                 elif q == 3:

@@ -17,8 +17,11 @@ import numpy as np
 
 VARIANTS = {   # shipped scene -> {case name: overrides}; every case runs the scene itself too
     "building": {"grid": {"air.model": "grid"}, "stable": {"time.integrator": "stable"},
-                 "grid-stable": {"air.model": "grid", "time.integrator": "stable"}},
-    "calm": {"stable": {"time.integrator": "stable"}},
+                 "grid-stable": {"air.model": "grid", "time.integrator": "stable"},
+                 "cover": {"cover.erosion": {"threshold": 0.5}},
+                 "none-cover": {"air.model": "none", "cover.erosion": {"threshold": 0.5}}},
+    "calm": {"stable": {"time.integrator": "stable"}, "none": {"air.model": "none"},
+             "none-stable": {"air.model": "none", "time.integrator": "stable"}},
     "global_wind": {"grid": {"air.model": "grid"}},
     "local_wind": {"grid-stable": {"air.model": "grid", "time.integrator": "stable"}},
     "mover": {"grid": {"air.model": "grid"}, "stable": {"time.integrator": "stable"}},

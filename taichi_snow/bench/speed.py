@@ -16,7 +16,7 @@ from ..render import Camera, RenderOptions
 from ..scene import Scene
 from ..simulation import Simulation
 from ..snow import SORT_EVERY
-from ..weights import w1
+from ..particles.weights import w1
 from .timing import machine, time_steps, write_outputs
 
 # Timed after 10 s of simulated time. The air starts on a lattice with one particle per snow cell,

@@ -85,8 +85,7 @@ def measure(knobs, seconds=20.0, say=print, keep_slice=False, building_only=Fals
         out["lee_slice"] = np.round(lee_slice(snaps, box, bld.domain.size), 4).tolist()
     st = sim.stats()
     out["substeps_mean"] = float(st["substeps_mean"])
-    if sim.grid is not None:
-        out.update({k: st[k] for k in ("grid_cells", "divergence_max", "pressure_iterations")})
+    out.update({k: st[k] for k in ("grid_cells", "divergence_max", "pressure_iterations") if k in st})
     sim.close()
     out["wall_s"] = time.perf_counter() - t0
     return out

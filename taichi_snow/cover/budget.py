@@ -18,7 +18,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-GRAVITY = 9.81
+from .. import physics
+
 QUANTA_PER_FLAKE = 4096      # the finest split of a flake's load between columns
 MIN_QUANTA = 16              # below this a flake's splat would be too coarse
 COLUMN_MAX = 2**31 - 1       # quanta a column holds (i32)
@@ -35,8 +36,7 @@ def fall_speed(snow, spacing) -> float:
     """The still-air fall speed: `fall_speed`, or g / (b n pi r_e^3 / 3) from `drag` (snow.py)."""
     if snow["fall_speed"] is not None:
         return float(snow["fall_speed"])
-    sigma = math.pi * float(snow["reach"]) ** 3 / 3.0
-    return GRAVITY / (float(snow["drag"]) * sigma) if snow["drag"] > 0 else math.inf
+    return physics.fall_speed(float(snow["drag"]), float(snow["reach"]), float(spacing))
 
 
 @dataclass(frozen=True)

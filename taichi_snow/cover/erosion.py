@@ -39,14 +39,10 @@ import numpy as np
 import taichi as ti
 
 from .. import runtime
-from ..lattice import FREE
+from ..physics import KAPPA, RHO_AIR, Z0_SNOW as Z0
 from ..rng import uniform
 from ..runtime import fill
-from ..weights import w2
 
-KAPPA = 0.41        # von Karman
-Z0 = 1e-4           # m: the aerodynamic roughness of a snow surface
-RHO_AIR = 1.25      # kg/m^3
 CARRIERS = 4        # one flake in CARRIERS (id % CARRIERS == 0) may be lifted back into the air from the cover
 ERODE_EVERY = 4     # substeps between readings of the wind over the cover (and steps of the erosion)
 WIND_NS = 400       # per reading of the near-surface wind on the particle air (~27 candidates), for serial loops
@@ -57,13 +53,11 @@ SETTLE, LIFT, BLOWN = 0, 1, 2
 
 @ti.data_oriented
 class Erosion:
-    def __init__(self, scene, cover, air, on_grid, count):
+    def __init__(self, scene, cover, air, count):
         e, c = scene.cover.erosion, scene.cover
-        self.cover, self.air, self.on_grid = cover, air, on_grid
+        self.cover, self.air = cover, air           # the air model (air/base.py): near_wind, near_height
         self.seed = int(scene.seed)
-        self.has_air = air is not None
-        self.height = 0.5 * air.h[1] if on_grid else float(scene.domain.spacing)
-        self.reach = float(scene.snow.reach * scene.domain.spacing)
+        self.height = float(air.near_height)
         self.threshold = float(e.threshold)
         law = (KAPPA / math.log(self.height / Z0)) ** 2            # u*^2 / U^2
         # quanta of depth lifted per simulated second per (U^2 - U_t^2)
@@ -75,7 +69,7 @@ class Erosion:
         self.wind = runtime.field(float, shape)          # U of each column, for the next landings
         # U is read on a map no finer than the air resolves (the particle air's spacing, the grid's
         # cells; the cover's columns where they are coarser) and interpolated to the columns
-        h_air = tuple(air.h[a] for a in (0, 2)) if on_grid else (float(scene.domain.spacing),) * 2
+        h_air = tuple(float(h) for h in air.near_cell)
         size = tuple(float(scene.domain.size[a]) for a in (0, 2))
         self.map_shape = tuple(max(1, int(round(size[k] / max(cover.cell[k], h_air[k])))) for k in range(2))
         self.map_cell = tuple(size[k] / self.map_shape[k] for k in range(2))
@@ -127,15 +121,6 @@ class Erosion:
 
     # -- the wind over the cover, the lift and the hand-over: a phase of (t, dt, sub, step) ---------
     @ti.func
-    def gather(self, i, j, d, r, acc: ti.template()):
-        if self.air.kind[j] == FREE:
-            w = w2(r, self.reach)
-            v = self.air.vel[j]
-            acc[0] += w * v[0]
-            acc[1] += w * v[2]
-            acc[2] += w
-
-    @ti.func
     def read_wind(self, sub):
         """Every ERODE_EVERY substeps, the near-surface wind U at each cell of the wind map: `height`
         over the cover's surface at the cell's centre (a loop of its own in the cover's phase, run in
@@ -146,7 +131,7 @@ class Erosion:
                 x = (ti.cast(i, float) + 0.5) * self.map_cell[0]
                 z = (ti.cast(k, float) + 0.5) * self.map_cell[1]
                 c = self.cover.column(ti.Vector([x, 0.0, z]))
-                self.near[i, k] = self.near_wind(ti.Vector([x, self.cover.surface(c) + self.height, z]))
+                self.near[i, k] = self.air.near_wind(ti.Vector([x, self.cover.surface(c) + self.height, z]))
 
     @ti.func
     def map_index(self, f, k: ti.template()):
@@ -170,19 +155,6 @@ class Erosion:
         k0, k1, tz = self.map_index(fz, 1)
         return ((self.near[i0, k0] * (1.0 - tx) + self.near[i1, k0] * tx) * (1.0 - tz)
                 + (self.near[i0, k1] * (1.0 - tx) + self.near[i1, k1] * tx) * tz)
-
-    @ti.func
-    def near_wind(self, p):
-        U = 0.0
-        if ti.static(self.on_grid):      # in the lowest fluid cell over the surface, at least
-            v = self.air.sample(self.air.over_solid(p))
-            U = ti.sqrt(v[0] * v[0] + v[2] * v[2])
-        elif ti.static(self.has_air):
-            acc = ti.Vector([0.0, 0.0, 0.0])
-            self.air.fine.for_each_neighbor(-1, p, self.reach, self.gather, acc)
-            if acc[2] > 0.0:
-                U = ti.sqrt(acc[0] * acc[0] + acc[1] * acc[1]) / acc[2]
-        return U
 
     @ti.func
     def column(self, c, flat, sub, dt):

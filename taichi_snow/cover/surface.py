@@ -39,7 +39,7 @@ import numpy as np
 import taichi as ti
 
 from .. import runtime
-from ..binning import min_image, wrap
+from ..bins import min_image, wrap
 from ..runtime import fill
 from .budget import roofs
 from .ceiling import Ceiling

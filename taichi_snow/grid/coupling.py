@@ -15,7 +15,7 @@ a GPU one row, by atomics.
 import numpy as np
 import taichi as ti
 
-from ..accumulate import ChunkSums
+from ..chunk_sums import ChunkSums
 from .mac import face_shape
 
 

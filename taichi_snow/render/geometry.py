@@ -4,7 +4,8 @@ mover spheres. The canvas ray-casts these; GGUI turns them into meshes, lines an
 import numpy as np
 import taichi as ti
 
-from .. import lattice, runtime
+from .. import runtime
+from ..particles import lattice
 from ..runtime import fill
 
 AIR_RADIUS = 0.1            # an air particle is drawn as a ball of this many lattice spacings
@@ -138,14 +139,9 @@ def air_ranges(layout, show_buildings):
     return (0, n_free), (n_free, first_building if show_buildings else first_mover)
 
 
-def on_grid(sim) -> bool:
-    """Whether the Simulation's air is the grid fluid (air.model: grid)."""
-    return bool(getattr(getattr(sim, "config", None), "grid", False))
-
-
 def air_particles(sim):
-    """The Simulation's air particles (an air.Air), or None: no air, or a grid."""
-    return None if on_grid(sim) else sim.air
+    """The Simulation's air model if it has particles to draw (air/base.py: particles()), else None."""
+    return sim.air if sim.air.particles() is not None else None
 
 
 def grid_cell_sizes(scene):
@@ -157,11 +153,10 @@ def grid_cell_sizes(scene):
 
 def grid_paths(sim):
     """The grid air's mover paths (an object with the ti.func path_at(m, t)), or None."""
-    g = getattr(sim, "grid", None) if on_grid(sim) else None
-    for name in ("paths", "movers"):
-        p = getattr(g, name, None)
-        if p is not None and hasattr(p, "path_at"):
-            return p
+    g = None if air_particles(sim) is not None else sim.air
+    p = getattr(g, "paths", None)
+    if p is not None and hasattr(p, "path_at"):
+        return p
     return None
 
 
@@ -209,7 +204,7 @@ class MoverSpheres:
         if self.movers is not None:
             least = 0.5 * float(grid_cell_sizes(sim.scene).min())
             idx = list(range(len(sim.scene.movers)))
-            rad = list(getattr(sim.grid, "mover_radius", None) or
+            rad = list(getattr(sim.air, "mover_radius", None) or
                        [max(float(m.radius), least) for m in sim.scene.movers])
             off = [np.zeros(3)] * len(idx)
         else:

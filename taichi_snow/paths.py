@@ -1,15 +1,13 @@
-"""Movers: bodies under outside control, following polylines at a set speed.
+"""The movers' paths: polylines followed at a set speed, looping or stopping at the end.
 
-`Paths` holds only the polylines (`path_at`: point and velocity at a time); the grid air moves
-its solid spheres with it (grid/air.py). `Movers` adds the particle model's mover particles:
-air particles that feel no repulsion (seed 3.2.5) but push the free air and collide with snow.
+`Paths.path_at` (a ti.func) gives a mover's point and velocity at a time; `path_point` is its
+NumPy twin. Both airs move their movers with it: the particle air's mover particles
+(particles/movers.py) and the grid air's solid spheres (grid/grid_air.py).
 """
 import numpy as np
 import taichi as ti
 
 from . import runtime
-
-from .binning import wrap
 from .runtime import fill
 
 
@@ -67,29 +65,22 @@ class Paths:
         return p, v
 
 
-@ti.data_oriented
-class Movers(Paths):
-    def __init__(self, movers, layout, first: int, size, periodic, pos, vel):
-        super().__init__(movers)
-        self.pos, self.vel = pos, vel            # the air's fields; movers are its last particles
-        self.first = first                      # index of the first mover particle in the air arrays
-        self.count = len(layout.air_pos) - first
-        self.size, self.periodic = tuple(size), tuple(periodic)
-        self.serial = runtime.serial(self.count, 100)
-        self.who = runtime.field(ti.i32, self.count)
-        self.offset = runtime.vector(3, float, self.count)
-        fill(self.who, layout.mover_id[first:])
-        fill(self.offset, layout.mover_offset[first:])
-
-    @ti.func
-    def place(self, t, dt, sub, step):
-        """The phase: every mover particle at its path point for the end of the substep, t + dt."""
-        ti.loop_config(serialize=self.serial)
-        for q in range(self.count):
-            p, v = self.path_at(self.who[q], t + dt)
-            p += self.offset[q]
-            for a in ti.static(range(3)):
-                if ti.static(self.periodic[a]):
-                    p[a] = wrap(p[a], self.size[a])
-            self.pos[self.first + q] = p
-            self.vel[self.first + q] = v
+def path_point(points, speed, loop, t):
+    """Position and velocity along a polyline at time t (NumPy twin of the movers kernel)."""
+    seg = np.diff(points, axis=0)
+    seg_len = np.linalg.norm(seg, axis=1)
+    total = seg_len.sum()
+    s = speed * t
+    moving = True
+    if loop:
+        s = s % total if total > 0 else 0.0
+    elif s >= total:
+        s, moving = total, False
+    acc = 0.0
+    for k in range(len(seg)):
+        if s <= acc + seg_len[k] or k == len(seg) - 1:
+            u = 0.0 if seg_len[k] == 0 else min(max((s - acc) / seg_len[k], 0.0), 1.0)
+            vel = seg[k] / seg_len[k] * speed if (moving and seg_len[k] > 0) else np.zeros(3)
+            return points[k] + u * seg[k], vel
+        acc += seg_len[k]
+    return points[-1].copy(), np.zeros(3)

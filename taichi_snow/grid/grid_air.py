@@ -18,11 +18,15 @@ import numpy as np
 import taichi as ti
 
 from .. import runtime
-from ..binning import min_image
-from ..lattice import min_image as min_image_np, path_point
-from ..movers import Paths
+from ..air.base import AirModel
+from ..physics import scene_sigma
+from ..rng import uniform3
+from ..bins import min_image
+from ..domain import min_image as min_image_np
+from ..paths import Paths, path_point
 from ..runtime import fill
 from ..step import Phase
+from .coupling import Coupling
 from .fluid import Fluid, grid_shape
 from .turbulence import Dispersion
 
@@ -49,11 +53,24 @@ def building_cells(boxes, shape, h) -> np.ndarray:
 
 
 @ti.data_oriented
-class GridAir:
-    """The grid air of one scene: `phases()` for the step, readouts for stats and snapshots."""
+class GridAir(AirModel):
+    """The grid air of one scene, an implementation of the air interface (air/base.py)."""
+    name = "grid"
+    uniform = True            # a flake reads the wind itself, at the lattice's mean density
+
+    @classmethod
+    def build(cls, scene, layout, cfg, wind, solids=None):
+        return cls(scene, cfg, wind, solids)
 
     def __init__(self, scene, cfg, wind, solids=None):
+        self.make_sample()
         air = scene.air
+        self.cfg = cfg
+        self.seed = int(scene.seed)
+        self.spacing = float(scene.domain.spacing)
+        self.sigma = scene_sigma(scene)        # the drag's weight: the particle model's at its mean density
+        self.covers = scene.cover is not None  # then the cover, not the air, meets the boxes
+        self.reacts = cfg.reacts
         self.shape = grid_shape(scene)
         self.size = tuple(float(s) for s in scene.domain.size)
         self.periodic = tuple(bool(p) for p in cfg.periodic)
@@ -65,6 +82,9 @@ class GridAir:
                            moving_solids=self.n_movers > 0,
                            solids=bool(self.boxes) or self.n_movers > 0 or solids is not None)
         self.h = tuple(float(x) for x in self.fluid.h)
+        self.sort_cell = min(self.h)               # the flakes are sorted by the grid's cells
+        self.near_height = 0.5 * self.h[1]         # the lowest fluid cells' centres over flat ground
+        self.near_cell = (self.h[0], self.h[2])
         self.wind = wind
         self.has_wind = wind is not None and wind.n > 0
         self.collides = cfg.collides
@@ -171,13 +191,67 @@ class GridAir:
         return hit
 
     @ti.func
-    def sample(self, p):
+    def velocity_at(self, p):
         return self.fluid.sample(p)
 
+    # -- the flake's side (snow.Snow.flake) -------------------------------------------------------
     @ti.func
-    def dispersal(self, p, U, dt):
+    def sample(self, i, p, v, sub):
+        """The wind interpolated at p over the faces of its stencil (Mac.stencils), kept for deposit."""
+        idx, frac = self.fluid.stencils(p)
+        w = self.fluid.gather(self.fluid.u, idx, frac)
+        return self.Sample(su=w * self.sigma, sw=self.sigma, wind=w, hit=0, idx=idx, frac=frac)
+
+    @ti.func
+    def deposit(self, i, s, J):
+        """Flake i's drag impulse J, back to the faces that gave it the wind (grid/coupling.py)."""
+        if ti.static(self.reacts):
+            self.coupling.splat(i, s.idx, s.frac, J)
+
+    @ti.func
+    def solid_at(self, p, s):
+        """In a solid cell, a box grown by the collision distance or near a mover (blocked); with a
+        cover, which meets the boxes and the terrain itself, only near a mover."""
+        hit = False
+        if ti.static(self.covers):
+            hit = self.mover_hit(p)
+        elif ti.static(self.collides):
+            hit = self.blocked(p)
+        return hit
+
+    @ti.func
+    def displace(self, i, p, sub, dt):
         """A flake's random displacement by the unresolved eddies (grid/turbulence.py)."""
-        return self.dispersion.dispersal(p, U, dt)
+        d = ti.Vector([0.0, 0.0, 0.0])
+        if ti.static(self.disperses):
+            d = self.dispersion.dispersal(p, uniform3(self.snow.id[i], sub, 2, self.seed), dt)
+        return d
+
+    # -- the cover's side (cover/erosion.py) ------------------------------------------------------
+    @ti.func
+    def near_wind(self, p):
+        """The horizontal wind speed at p, read in the lowest fluid cell over the surface at least."""
+        v = self.velocity_at(self.over_solid(p))
+        return ti.sqrt(v[0] * v[0] + v[2] * v[2])
+
+    # -- the reaction: the flakes' impulses onto the faces ----------------------------------------
+    def couple(self, snow):
+        self.snow = snow
+        if self.reacts:
+            self.coupling = Coupling(self, snow.count, self.spacing, self.cfg, snow.serial)
+            self.sums = self.coupling.sums
+        return self.sums
+
+    @ti.func
+    def react(self, t, dt, sub, step):
+        """The impulses, added to the faces before the next projection (grid/coupling.py)."""
+        self.coupling.reaction(self.snow.alpha_b[None])
+
+    def reaction_phases(self) -> list:
+        if not self.reacts:
+            return []
+        return [Phase("reaction", "reaction", self.react,
+                      "(2.13) the flakes' drag impulses onto the faces, applied in the next substep")]
 
     # -- the phases: ti.funcs of (t, dt, sub, step), in step order ---------------------------------
     @ti.func
@@ -239,7 +313,16 @@ class GridAir:
         return out
 
     # -- the step's limits and the readouts (host) ---------------------------------------------------
-    def substeps(self, dt, air_speed=None) -> int:
+    def substeps(self, dt, stable) -> int:
+        """The grid's own limits, for either integrator (least_substeps)."""
+        self.speed_now = self.max_speed()
+        return self.least_substeps(dt, self.speed_now)
+
+    @property
+    def cfl_cell(self) -> float:
+        return min(self.h)
+
+    def least_substeps(self, dt, air_speed=None) -> int:
         """The least substeps for a step of dt: the explicit viscosity limit, and no air (nor mover)
         moving more than GRID_CFL cells in a substep. air_speed: max_speed(), if the caller has it."""
         n = 1
@@ -266,6 +349,32 @@ class GridAir:
 
     def solid_mask(self) -> np.ndarray:
         return self.fluid.solid.to_numpy() != FLUID
+
+    def snapshot(self) -> dict:
+        out = AirModel.snapshot(self)
+        out.update({"grid_vel": self.cell_velocity(),                  # cell-centred, (nx, ny, nz, 3)
+                    "grid_solid": self.solid_mask(),                    # (nx, ny, nz) bool
+                    "grid_size": np.asarray(self.size, np.float64)})    # the grid spans [0, size]
+        return out
+
+    def stats(self, snap) -> dict:
+        div_max, div_rms = self.divergence()
+        return {"air_max_speed": float(np.max(np.linalg.norm(snap["grid_vel"], axis=-1).ravel())),   # the largest cell speed
+                "grid_cells": [int(n) for n in self.shape],
+                "divergence_max": float(div_max),          # 1/s, after the last projection
+                "divergence_rms": float(div_rms),
+                "pressure_iterations": float(self.iterations_mean())}   # mean per solve
+
+    def watched_faces(self):
+        return tuple(self.fluid.u)
+
+    def describe(self, index) -> str:
+        """The face behind a flat index over the three face arrays: 'grid air face u[a] at (i, j, k)'."""
+        sizes = [int(np.prod(f.shape)) for f in self.fluid.u]
+        start = (0, sizes[0], sizes[0] + sizes[1])
+        a = max(k for k in range(3) if start[k] <= index)
+        ijk = np.unravel_index(index - start[a], self.fluid.u[a].shape)
+        return f"grid air face u[{a}] at {tuple(int(x) for x in ijk)}"
 
     def fields(self) -> dict:
         out = {f"grid.{k}": f for k, f in self.fluid.fields().items()}

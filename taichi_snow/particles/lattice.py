@@ -8,6 +8,9 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from ..domain import periodic_axes, wrap
+from ..paths import path_point
+
 FREE, LAYER, BUILDING, MOVER, WALL, SOLID = 0, 1, 2, 3, 4, 5   # SOLID: a mesh building's (geometry/)
 CLEARANCE = 0.25   # spacings: lattice air this close to a building or a mover particle is dropped
 RESAMPLES = 20     # tries to move a flake that would start inside a building out of it
@@ -57,46 +60,12 @@ def sphere_offsets(radius, spacing):
     return g[np.einsum("ij,ij->i", g, g) <= radius * radius + 1e-9]
 
 
-def path_point(points, speed, loop, t):
-    """Position and velocity along a polyline at time t (NumPy twin of the movers kernel)."""
-    seg = np.diff(points, axis=0)
-    seg_len = np.linalg.norm(seg, axis=1)
-    total = seg_len.sum()
-    s = speed * t
-    moving = True
-    if loop:
-        s = s % total if total > 0 else 0.0
-    elif s >= total:
-        s, moving = total, False
-    acc = 0.0
-    for k in range(len(seg)):
-        if s <= acc + seg_len[k] or k == len(seg) - 1:
-            u = 0.0 if seg_len[k] == 0 else min(max((s - acc) / seg_len[k], 0.0), 1.0)
-            vel = seg[k] / seg_len[k] * speed if (moving and seg_len[k] > 0) else np.zeros(3)
-            return points[k] + u * seg[k], vel
-        acc += seg_len[k]
-    return points[-1].copy(), np.zeros(3)
 
 
-def wrap(pos, size, periodic):
-    pos = pos.copy()
-    for a in range(3):
-        if periodic[a]:
-            pos[:, a] %= size[a]
-    return pos
 
 
-def min_image(d, size, periodic):
-    """Displacements d (..., 3) to their nearest periodic image (NumPy; in place)."""
-    for a in range(3):
-        if periodic[a]:
-            d[..., a] -= size[a] * np.round(d[..., a] / size[a])
-    return d
 
 
-def periodic_axes(scene):
-    p = scene.domain.sides == "periodic"
-    return (p, False, p)
 
 
 def build(scene, solids=None) -> Layout:

@@ -35,7 +35,7 @@ def min_image(d, size: ti.template(), periodic: ti.template()):
 
 
 @ti.data_oriented
-class Grid:
+class Bins:
     force_parallel = False    # tests: run the GPU's parallel scan and scatter on the CPU
 
     def __init__(self, pos: ti.template(), count: int, size, cell_min: float, periodic):
@@ -63,7 +63,7 @@ class Grid:
         self.cell_start = runtime.field(ti.i32, self.n_cells + 1)
         self.serial = runtime.serial(max(count, self.n_cells))
         # GPUs scan and scatter in parallel (a serial loop there is one slow thread)
-        self.parallel = Grid.force_parallel or not runtime.on_cpu()
+        self.parallel = Bins.force_parallel or not runtime.on_cpu()
         if self.parallel:
             self.n_blocks = -(-self.n_cells // SCAN_BLOCK)
             self.block_sum = runtime.field(ti.i32, self.n_blocks)

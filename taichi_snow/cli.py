@@ -1,4 +1,4 @@
-"""The `taichi-snow` command line: run, render, screenshots, check, simulate, scenes, bench.
+"""The `taichi-snow` command line: run, render, screenshots, check, simulate, scenes, schema, bench.
 
 Errors are one line on stderr, never a traceback: a bad scene prints PATH:LINE: key: reason and a bad
 flag `taichi-snow: --flag: reason` (exit 2); a diverged simulation exits 3; Ctrl-C exits 130; anything
@@ -187,6 +187,12 @@ def cmd_scenes(args) -> int:
     for name in data.scene_names():
         scene = Scene.load(data.scene_path(name))
         print(f"{name:12s} {scene.description or '(no description)'}")
+    return 0
+
+
+def cmd_schema(args) -> int:
+    from .scene.json_schema import generate
+    print(json.dumps(generate(), indent=2))
     return 0
 
 
@@ -530,6 +536,7 @@ COMMANDS = {
     "render": "render frames headless to PNG, GIF or MP4",
     "screenshots": "regenerate screenshots/<scene>.png for every scene",
     "scenes": "list the shipped scenes",
+    "schema": "print the scenes' JSON Schema (for editors: taichi-snow schema > scene.schema.json)",
     "bench": "benchmarks: " + ", ".join(BENCHES),
 }
 SCENE_HELP = "a scene file, or the name of a shipped scene (see `taichi-snow scenes`)"
@@ -597,6 +604,7 @@ def build_parser() -> argparse.ArgumentParser:
     c.add_argument("--renderer", choices=["auto", "ggui", "canvas"], default="auto")
     view_flags(c)
     command("scenes", cmd_scenes)
+    command("schema", cmd_schema)
     b = command("bench", cmd_bench, epilog="benchmarks:\n" + "\n".join(f"  {k:10s} {v}" for k, v in BENCHES.items()),
                 formatter_class=argparse.RawDescriptionHelpFormatter)
     b.add_argument("which", choices=list(BENCHES), metavar="WHICH", help="one of: " + ", ".join(BENCHES))

@@ -128,7 +128,7 @@ def test_video_with_an_unknown_extension_fails_before_the_simulation_is_built():
 def test_help_lists_every_command_and_bench_describes_its_choices():
     top = run_cli("--help")
     assert top.returncode == 0
-    for name in ("check", "simulate", "run", "render", "screenshots", "scenes", "bench"):
+    for name in ("check", "simulate", "run", "render", "screenshots", "scenes", "schema", "bench"):
         assert f"    {name}" in top.stdout and name in top.stdout.split("\n\n")[1]   # listed and in the description
     b = run_cli("bench", "--help")
     assert b.returncode == 0

@@ -10,7 +10,8 @@ Units: lengths in metres, times in seconds, accelerations in m/s^2. The domain i
 
 The package: ``schema`` declares every key once (type, default, bounds, meaning), ``reader``
 reads YAML with the line of every key, ``validate`` checks a mapping against the schema and the
-domain, ``model`` holds the dataclasses.
+domain, ``model`` holds the dataclasses, ``json_schema`` makes the JSON Schema editors check scene
+files with (``taichi-snow schema``).
 """
 from .errors import SceneError
 from .model import (AirCfg, BuildingCfg, Box, CameraCfg, DomainCfg, Gust, MoverCfg, Scene, SnowCfg, Sphere,

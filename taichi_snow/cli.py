@@ -157,7 +157,21 @@ def _summary(scene) -> str:
         f"building {c['building']}, mover {c['mover']})",
         f"snow particles: {scene.snow.count}",
         f"features: {', '.join(feats)}",
-    ])
+    ] + _terrain_summary(scene))
+
+
+def _terrain_summary(scene) -> list:
+    """The terrain's lines of `check`: a heightmap's metres per pixel on each axis (and a warning where
+    it is stretched much more along one), a terrain mesh's file."""
+    t = scene.terrain
+    if t is None:
+        return []
+    if t.heightmap is None:
+        return [f"terrain: mesh {t.mesh}"]
+    from .geometry import terrain
+    heights, _ = terrain.read_heightmap(t.heightmap, t.height)     # read and checked by Scene.load
+    return [f"terrain: heightmap {t.heightmap}, white = {t.height:g} m"] + terrain.describe(heights.shape,
+                                                                                           scene.domain.size)
 
 
 def _grid_summary(scene) -> str:

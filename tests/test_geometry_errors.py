@@ -114,9 +114,8 @@ def write_image(tmp_path, name, img):
 @pytest.mark.parametrize("make, reason", [
     (lambda: np.zeros((32, 32, 3), np.uint8) + np.array([10, 200, 30], np.uint8), "not a greyscale image"),
     (lambda: np.zeros((32, 32), bool), "8- or 16-bit"),
-    (lambda: np.zeros((32, 64), np.uint16), "aspect"),
     (lambda: np.zeros((1, 1), np.uint8), "2 to 4096"),
-], ids=["colour", "one-bit", "wrong-aspect", "one-pixel"])
+], ids=["colour", "one-bit", "one-pixel"])   # any aspect ratio is stretched: test_heightmap_stretch.py
 def test_a_heightmap_of_the_wrong_shape_or_bit_depth(tmp_path, make, reason):
     name = write_image(tmp_path, "hills.png", make())
     e = error_of(scene_file(tmp_path, TERRAIN.format(name=name)))

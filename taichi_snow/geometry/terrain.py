@@ -2,8 +2,10 @@
 
 A heightmap is an 8- or 16-bit greyscale image laid over the whole footprint as the cover's maps
 show it (cover/maps.py): x to the right, z up the image. Black is height 0, white is `height`
-metres; pixel centres carry the heights and the ground between them is bilinear. Its aspect ratio
-must match the footprint's (within MAX_ASPECT_ERROR): a square image on a 2:1 domain is a mistake.
+metres; pixel centres carry the heights and the ground between them is bilinear. Whatever its
+aspect ratio, it is stretched over the footprint, each axis on its own (as Unity's and Unreal's
+square 2^n+1 maps are stretched over a terrain's size): a pixel is size_x / n_x by size_z / n_z m.
+`taichi-snow check` reports both and warns where one is over MAX_STRETCH times the other.
 
 A terrain mesh (any format trimesh reads, open surfaces allowed) is sampled by casting rays down
 at the centres of a grid over the footprint; where no ray hits, the ground is at 0.
@@ -18,7 +20,7 @@ import numpy as np
 
 MIN_PIXELS = 2
 MAX_PIXELS = 4096          # along each axis
-MAX_ASPECT_ERROR = 0.05    # relative
+MAX_STRETCH = 2.0          # a pixel longer than this many times its width is worth a warning
 MESH_SAMPLES = 512         # rays along each axis at most, for a terrain mesh
 
 
@@ -48,14 +50,26 @@ def read_heightmap(path, height):
     return (img[::-1].T.astype(np.float64) / top) * float(height), None
 
 
-def aspect_error(heights, size):
-    """A reason if the heights' grid does not have the footprint's aspect ratio, else None."""
-    nx, nz = heights.shape
-    want, got = float(size[0]) / float(size[2]), nx / nz
-    if abs(got / want - 1.0) > MAX_ASPECT_ERROR:
-        return (f"the heightmap is {nx} x {nz} pixels (x by z), aspect {got:.3g}, but the domain's footprint is "
-                f"{float(size[0]):g} x {float(size[2]):g} m, aspect {want:.3g}")
-    return None
+def pixel_metres(shape, size):
+    """(metres per pixel along x, along z) of a heightmap of `shape` (n_x, n_z) stretched over the
+    footprint of a domain of `size`."""
+    nx, nz = shape
+    return float(size[0]) / nx, float(size[2]) / nz
+
+
+def describe(shape, size) -> list:
+    """`check`'s lines on a heightmap: its pixels' size on each axis, and a warning where one is more
+    than MAX_STRETCH times the other."""
+    (nx, nz), (mx, mz) = shape, pixel_metres(shape, size)
+    lines = [f"  {nx} x {nz} pixels (x by z) over {float(size[0]):g} x {float(size[2]):g} m: "
+             f"{mx:.4g} m per pixel along x, {mz:.4g} m along z"]
+    ratio = max(mx, mz) / min(mx, mz)
+    if ratio > MAX_STRETCH:
+        long, short = ("x", "z") if mx > mz else ("z", "x")
+        lines.append(f"  warning: a pixel is {ratio:.3g} times longer along {long} than along {short} (more than "
+                     f"{MAX_STRETCH:g}): the heightmap's shapes are stretched {ratio:.3g}x along {long}; an image "
+                     "of the footprint's aspect ratio keeps them as drawn")
+    return lines
 
 
 def sample_mesh(mesh, size, cell):

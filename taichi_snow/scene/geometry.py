@@ -58,9 +58,7 @@ def check(s, ctx, size, spawn):
         if t["heightmap"] is not None:
             key = "terrain.heightmap"
             t["heightmap"] = str(meshes.resolve(t["heightmap"], ctx.path))
-            h, reason = terrains.read_heightmap(t["heightmap"], t["height"])
-            if h is not None:
-                reason = terrains.aspect_error(h, size)
+            h, reason = terrains.read_heightmap(t["heightmap"], t["height"])   # any aspect: stretched
         else:
             key = "terrain.mesh"
             t["mesh"] = str(meshes.resolve(t["mesh"], ctx.path))

@@ -196,7 +196,9 @@ SECTIONS = {
     "terrain": (
         Key("heightmap", "string", None, "A greyscale image (8- or 16-bit PNG, ...) laid over the whole x-z "
             "footprint as the cover's maps show it: x to the right, z up the image; black is 0, white "
-            "`height`. Its aspect ratio must match the footprint's. Give `heightmap` **or** `mesh`.", shown="-"),
+            "`height`. It is stretched over the footprint whatever its aspect ratio (a square terrain tool's map "
+            "on a 48 x 42 m domain too); `check` shows the metres per pixel along x and z. Give `heightmap` "
+            "**or** `mesh`.", shown="-"),
         Key("height", "number", 8.0, "Used only with `heightmap`: the height of white.", unit="m", gt=0),
         Key("mesh", "string", None, "A terrain mesh (any format trimesh reads; it may be an open surface): the "
             "ground is its highest surface over each point, 0 where it has none.", shown="-"),

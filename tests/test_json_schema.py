@@ -139,3 +139,38 @@ def test_the_cli_prints_the_generators_schema_as_json():
                        text=True, timeout=120)
     assert r.returncode == 0, r.stderr
     assert json.loads(r.stdout) == json.loads(json.dumps(SCHEMA))
+
+
+def placed(section, name, v):
+    """A scene that gives key `name` of `section` the value v, the rest as little as it needs."""
+    wind = {"type": "global", "force": [1, 0, 0]}
+    where = {"": lambda m: m,
+             "erosion": lambda m: {"cover": {"erosion": m}},
+             "wind": lambda m: {"wind": [{**wind, **m}]},
+             "gust": lambda m: {"wind": [{**wind, "gust": {"period": 1, "amplitude": 1, **m}}]},
+             "sphere": lambda m: {"wind": [{**wind, "type": "local", "sphere": {"center": [1, 1, 1], "radius": 1, **m}}]},
+             "movers": lambda m: {"movers": [{"path": [[1, 1, 1], [2, 2, 2]], "speed": 1, **m}]},
+             "buildings": lambda m: {"buildings": [{"mesh": "house.obj", **m}]}}
+    return {"name": "bounds", **where.get(section, lambda m: {section: m})({name: v})}
+
+
+BOUNDED = [(section, k) for section, specs in schema.SECTIONS.items() for k in specs if k.bounds()]
+
+
+@pytest.mark.parametrize("section, k", BOUNDED, ids=[f"{s}.{k.name}".strip(".") for s, k in BOUNDED])
+def test_every_bound_is_the_validators(section, k):
+    """Just past each bound both the validator (at that key) and the schema refuse the value; on an
+    inclusive bound, or just inside an exclusive one, the schema takes it."""
+    step = 1 if k.kind == "integer" else 0.5
+    dotted = {"erosion": "cover.erosion.", "wind": "wind[0].", "gust": "wind[0].gust.", "sphere": "wind[0].sphere.",
+              "movers": "movers[0].", "buildings": "buildings[0].", "": ""}.get(section, f"{section}.") + k.name
+    for bound, value in k.bounds().items():
+        below = bound in ("gt", "ge")
+        outside = value if bound in ("gt", "lt") else value - step if below else value + step
+        inside = value if bound in ("ge", "le") else value + step if below else value - step
+        doc = placed(section, k.name, outside)
+        with pytest.raises(SceneError) as e:
+            Scene.from_dict(doc)
+        assert e.value.key == dotted and "must be" in e.value.reason, str(e.value)
+        assert errors_at(doc), (bound, outside)
+        assert errors_at(placed(section, k.name, inside)) == set(), (bound, inside)

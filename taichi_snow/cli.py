@@ -1,4 +1,4 @@
-"""The `taichi-snow` command line: run, render, screenshots, check, simulate, scenes, bench.
+"""The `taichi-snow` command line: run, render, screenshots, check, simulate, scenes, schema, bench.
 
 Errors are one line on stderr, never a traceback: a bad scene prints PATH:LINE: key: reason and a bad
 flag `taichi-snow: --flag: reason` (exit 2); a diverged simulation exits 3; Ctrl-C exits 130; anything
@@ -157,7 +157,21 @@ def _summary(scene) -> str:
         f"building {c['building']}, mover {c['mover']})",
         f"snow particles: {scene.snow.count}",
         f"features: {', '.join(feats)}",
-    ])
+    ] + _terrain_summary(scene))
+
+
+def _terrain_summary(scene) -> list:
+    """The terrain's lines of `check`: a heightmap's metres per pixel on each axis (and a warning where
+    it is stretched much more along one), a terrain mesh's file."""
+    t = scene.terrain
+    if t is None:
+        return []
+    if t.heightmap is None:
+        return [f"terrain: mesh {t.mesh}"]
+    from .geometry import terrain
+    heights, _ = terrain.read_heightmap(t.heightmap, t.height)     # read and checked by Scene.load
+    return [f"terrain: heightmap {t.heightmap}, white = {t.height:g} m"] + terrain.describe(heights.shape,
+                                                                                           scene.domain.size)
 
 
 def _grid_summary(scene) -> str:
@@ -187,6 +201,12 @@ def cmd_scenes(args) -> int:
     for name in data.scene_names():
         scene = Scene.load(data.scene_path(name))
         print(f"{name:12s} {scene.description or '(no description)'}")
+    return 0
+
+
+def cmd_schema(args) -> int:
+    from .scene.json_schema import generate
+    print(json.dumps(generate(), indent=2))
     return 0
 
 
@@ -530,6 +550,7 @@ COMMANDS = {
     "render": "render frames headless to PNG, GIF or MP4",
     "screenshots": "regenerate screenshots/<scene>.png for every scene",
     "scenes": "list the shipped scenes",
+    "schema": "print the scenes' JSON Schema (for editors: taichi-snow schema > scene.schema.json)",
     "bench": "benchmarks: " + ", ".join(BENCHES),
 }
 SCENE_HELP = "a scene file, or the name of a shipped scene (see `taichi-snow scenes`)"
@@ -597,6 +618,7 @@ def build_parser() -> argparse.ArgumentParser:
     c.add_argument("--renderer", choices=["auto", "ggui", "canvas"], default="auto")
     view_flags(c)
     command("scenes", cmd_scenes)
+    command("schema", cmd_schema)
     b = command("bench", cmd_bench, epilog="benchmarks:\n" + "\n".join(f"  {k:10s} {v}" for k, v in BENCHES.items()),
                 formatter_class=argparse.RawDescriptionHelpFormatter)
     b.add_argument("which", choices=list(BENCHES), metavar="WHICH", help="one of: " + ", ".join(BENCHES))

@@ -563,7 +563,7 @@ def build_parser() -> argparse.ArgumentParser:
     tuning(s)
     s.add_argument("--export", metavar="DIR", help="write particle frames (kind, velocity) to DIR")
     s.add_argument("--format", choices=["ply", "npz", "usd"], default="ply",
-                   help="ply, npz: files per frame; usd: one stage DIR/<scene>.usd (README: USD export)")
+                   help="ply, npz: files per frame; usd: one stage DIR/<scene>.usd (docs/rendering.md: USD export)")
     s.add_argument("--every", type=int, default=1, help="export every K steps")
     s.add_argument("--export-air", action="store_true", help="usd: add the free air particles (/World/Air)")
     s.add_argument("--cover-out", metavar="F.png|F.npy", help="write the cover's height map at the end "

@@ -7,7 +7,7 @@ The estimate counts, per particle, the Taichi fields of air.py, snow.py and binn
 (a scene does not know its precision; f64 is the larger) plus the NumPy layout arrays that live
 beside them while the simulation is built (lattice.py), and 8 bytes per grid cell for each
 binning grid. It is deliberately on the high side: the measured steady growth is 52 bytes per
-flake at f32 (README, "Speed"), against SNOW_BYTES = 136 here. The grid air (`air.model: grid`)
+flake at f32 (docs/performance.md), against SNOW_BYTES = 136 here. The grid air (`air.model: grid`)
 counts, instead of the air particles and their grids, GRID_CELL_BYTES per cell of its grid, the
 reaction's per-chunk sums over the faces and the snow's binning grid at the grid's cell (below).
 """

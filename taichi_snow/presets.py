@@ -49,7 +49,7 @@ POINTS = [
 REFERENCE = Point("reference", "reference: grid, 1 m, MacCormack", grid_knobs(1.0, "maccormack"))
 BY_ID = {p.id: p for p in POINTS + [REFERENCE]}
 
-PRESETS = {   # quality -> point id, chosen from the measured Pareto front; see README "Presets"
+PRESETS = {   # quality -> point id, chosen from the measured Pareto front; see docs/trade.md, "Presets"
     "fast": "seed",
     "balanced": "grid_4m_mc",    # the seed's cost, the air 2.5x closer to the fluid (bench trade, idle)
     "accurate": "grid_2m_mc",

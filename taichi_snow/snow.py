@@ -27,7 +27,7 @@ from .runtime import fill
 from .weights import w2
 
 GRAVITY = 9.81
-SORT_EVERY = 16     # steps between counting sorts of the flakes (see bench/speed.md)
+SORT_EVERY = 16     # steps between counting sorts of the flakes (see docs/results/speed.md)
 DRAG_NS = 150       # per flake and step, ~27 air candidates (for choosing serial loops)
 EXP_SERIES = 1e-6   # stable: below this k dt, (1 - exp(-k dt)) / k is taken as dt (its limit)
 TINY_WEIGHT = 1e-30  # stable: a flake with no air in reach divides by this, not by 0

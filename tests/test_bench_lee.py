@@ -1,4 +1,4 @@
-"""bench/lee.py, the lee measurements of bench trade (NumPy only, no Simulation): the binned time means
+"""taichi_snow/bench/lee.py, the lee measurements of bench trade (NumPy only, no Simulation): the binned time means
 against a brute-force loop, and the slice of a grid snapshot whose cells hold known velocities."""
 import numpy as np
 

@@ -208,11 +208,11 @@ def test_vulkan_backend_runs_the_gpu_code_paths_and_agrees_with_the_cpu():
 
 
 def test_the_shipped_trade_table_is_the_one_bench_trade_md_shows(tmp_path):
-    """taichi_snow/data/trade.json (read by --budget-ms) and bench/trade.md are one measurement: the
+    """taichi_snow/data/trade.json (read by --budget-ms) and docs/results/trade.md are one measurement: the
     bench's own writers reproduce the committed table from the shipped JSON, and its plot draws."""
     from taichi_snow.bench import trade
     from taichi_snow.presets import load_trade
     table = load_trade()
-    assert trade.markdown(table) == (ROOT / "bench" / "trade.md").read_text()
+    assert trade.markdown(table) == (ROOT / "docs" / "results" / "trade.md").read_text()
     trade.plot(table, tmp_path / "t.png")
     assert (tmp_path / "t.png").read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"

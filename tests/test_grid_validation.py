@@ -12,7 +12,7 @@ import pytest
 from taichi_snow.bench import validate
 from taichi_snow.data import ghia
 
-# The cheapest setting that passes Re = 100 (bench/validation.md has the others).
+# The cheapest setting that passes Re = 100 (docs/results/validation.md has the others).
 CAVITY_N = 32
 CAVITY_SCHEME = "semi-lagrangian"
 
@@ -35,7 +35,7 @@ def test_cavity_re100_within_003_of_ghia_and_a_wrong_viscosity_is_not():
     assert wrong["error"] > validate.TARGETS[100], wrong["error"]
 
 
-# Re = 1000 needs 64 x 64 with MacCormack (0.048 of the lid speed; 32 x 32 gives 0.17, bench/validation.md).
+# Re = 1000 needs 64 x 64 with MacCormack (0.048 of the lid speed; 32 x 32 gives 0.17, docs/results/validation.md).
 RE1000_N = 64
 RE1000_SCHEME = "maccormack"
 

@@ -1,7 +1,7 @@
 """The lee of the building scene, measured the same way for particle and grid air (bench trade).
 
 Time means over snapshots, binned on boxes: the snow's and the air's velocity on a coarse grid just
-behind the block (the lee errors), and the air's on a vertical slice through it (bench/lee_slice.png).
+behind the block (the lee errors), and the air's on a vertical slice through it (docs/results/lee_slice.png).
 The air is metrics.free_air: the free particles, or the fluid cells' centres of a grid.
 """
 import numpy as np

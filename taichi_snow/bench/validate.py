@@ -14,8 +14,8 @@ Cases, each built through the Python API (no scene):
   is the distance from the lee face to where the time-mean streamwise velocity of the lowest face row on
   the centreline turns positive, in H, beside Martinuzzi & Tropea (1993).
 
-`python -m taichi_snow.bench.validate [--quick] [--threads N]` writes bench/validation.json, .md and .png;
-`--only cube --keep bench/validation.json` reruns the cubes and keeps the other cases; `--render JSON` rewrites
+`python -m taichi_snow.bench.validate [--quick] [--threads N]` writes docs/results/validation.json, .md and .png;
+`--only cube --keep docs/results/validation.json` reruns the cubes and keeps the other cases; `--render JSON` rewrites
 the .md and .png from a results file without running (with `--keep OTHER.json`: merged, --json written too).
 """
 import argparse
@@ -477,9 +477,9 @@ def run(json_path=None, md_path=None, plot_path=None, quick=False, threads=None,
 def main(argv=None):
     p = argparse.ArgumentParser(prog="python -m taichi_snow.bench.validate", description=__doc__.split("\n")[0])
     p.add_argument("--quick", action="store_true", help="fewer resolutions (16 and 32 cells; 4 cells per H)")
-    p.add_argument("--json", default="bench/validation.json")
-    p.add_argument("--md", default="bench/validation.md")
-    p.add_argument("--plot", default="bench/validation.png")
+    p.add_argument("--json", default="docs/results/validation.json")
+    p.add_argument("--md", default="docs/results/validation.md")
+    p.add_argument("--plot", default="docs/results/validation.png")
     p.add_argument("--threads", type=int, help="CPU threads for Taichi (the results do not depend on it)")
     p.add_argument("--only", action="append", choices=KINDS,
                    help="run only these kinds (repeatable); with --keep the others come from a results file")

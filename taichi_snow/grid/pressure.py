@@ -22,7 +22,7 @@ when any fine cell under it is. Periodic axes wrap at every level.
 On the CPU, grids of at most SMALL_CELLS cells solve in ONE serial kernel launch
 (pressure_small.SmallSolve: the same method on flat arrays, levels a run-time loop, so it compiles
 in a few seconds at any size; the host reads the iteration count only). On the 2-core CPU it beats
-the kernel-per-iteration path below at every size measured up to 128 x 32 x 128 (bench/solvers.md):
+the kernel-per-iteration path below at every size measured up to 128 x 32 x 128 (docs/results/solvers.md):
 that path pays a parallel loop's start (~80 us, far more on loaded cores) about 30 times an
 iteration. The kernel-per-iteration path serves the GPU and larger grids: its dot products are
 summed in CHUNKS fixed runs (the same bytes on any thread count); the largest |residual| uses

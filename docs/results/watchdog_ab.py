@@ -1,7 +1,7 @@
 """Steps/s of the seed scene (building.yaml) at an earlier commit and at the working tree, in ONE
 process, repeats alternated, so drifts of a shared machine fall on both alike.
 
-    python bench/watchdog_ab.py [BEFORE_REV] [THREADS]      (default before: 022fcbe, the commit
+    python docs/results/watchdog_ab.py [BEFORE_REV] [THREADS]      (default before: 022fcbe, the commit
                                                              before the watchdog became a device flag)
 
 The earlier package is exported with `git archive` into a temporary folder as `taichi_snow_old`
@@ -14,7 +14,7 @@ import tempfile
 import time
 from pathlib import Path
 
-ROOT = Path(__file__).resolve().parents[1]
+ROOT = Path(__file__).resolve().parents[2]      # the repository (this file is docs/results/)
 BEFORE = sys.argv[1] if len(sys.argv) > 1 else "022fcbe"
 THREADS = int(sys.argv[2]) if len(sys.argv) > 2 else None
 STEPS, REPEATS, WARM = 400, 7, 48
@@ -27,7 +27,7 @@ sys.path.insert(0, str(tmp))
 sys.path.insert(0, str(ROOT))
 
 import taichi as ti  # noqa: E402
-from taichi_snow import Scene, Simulation, runtime  # noqa: E402
+from taichi_snow import Scene, Simulation, data, runtime  # noqa: E402
 from taichi_snow_old import runtime as old_runtime  # noqa: E402
 from taichi_snow_old.simulation import Simulation as OldSimulation  # noqa: E402
 
@@ -35,7 +35,7 @@ runtime.ensure("cpu", "f32", threads=THREADS)
 old_runtime._current = ("cpu", "f32")          # one Taichi runtime for both packages
 print(f"before = {BEFORE}, after = working tree, threads {runtime.threads()}")
 for integrator in ("paper", "stable"):
-    scene = Scene.load(ROOT / "taichi_snow" / "scenes" / "building.yaml").replace(
+    scene = Scene.load(data.scene_path("building")).replace(
         **{"time.integrator": integrator})
     sims = {"before (host read every step)": OldSimulation(scene),
             "before, no watchdog": OldSimulation(scene, watchdog_every=0),

@@ -455,7 +455,7 @@ def cmd_screenshots(args) -> int:
 
 
 def cmd_run(args) -> int:
-    from .app import display_available
+    from .render.window import display_available
     scene, precision = _prepare(args)   # a bad scene fails here, before any window
     options = _options(args, scene)
     reason = None if display_available() else "no display (DISPLAY is not set)"
@@ -464,7 +464,7 @@ def cmd_run(args) -> int:
         if not vulkan_available():
             reason = "no Vulkan device for the GGUI window"
     if reason is None:
-        from .app import Demo
+        from .render.window import Demo
         Demo(scene_file(args.scene), arch=args.arch, size=args.size, first=scene, precision=precision,
              speed=args.speed).run(max_frames=args.max_frames, screenshot=args.screenshot)
         if args.screenshot:
@@ -494,8 +494,8 @@ def cmd_bench(args) -> int:
         from .bench import stability
         stability.run(json_path=args.json, plot_path=args.plot, say=say)
     elif args.which == "validate":
-        from .bench import validate
-        _, table = validate.run(args.json, args.md, args.plot, quick=args.quick, say=say)
+        from .bench import validation
+        _, table = validation.run(args.json, args.md, args.plot, quick=args.quick, say=say)
         print(table)
     else:
         from .bench import speed

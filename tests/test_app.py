@@ -8,8 +8,9 @@ import pytest
 import taichi as ti
 import yaml
 
-from taichi_snow import app, runtime
-from taichi_snow.app import MAX_FRAME_WALL, MAX_STEPS_PER_FRAME, DemoState, RealTime
+from taichi_snow import runtime
+from taichi_snow.render import window as app
+from taichi_snow.render.window import MAX_FRAME_WALL, MAX_STEPS_PER_FRAME, DemoState, RealTime
 from taichi_snow.render.ggui import GGUIDrawer
 
 DT = 1.0 / 24
@@ -229,7 +230,7 @@ def test_air_switch_rebuilds_the_scene_and_resets_keep_it(tmp_path):
         assert labels(rows, "button")[-2:] == ["air: grid", "air: none"]
         assert "wind slice: off in this scene (no grid air)" in labels(rows, "text")
         row(rows, "button", "air: none")[2]()
-        assert state.sim.scene.air.model == "none" and state.sim.air is None and state.sim.grid is None
+        assert state.sim.scene.air.model == "none" and state.sim.air.name == "none"
         assert state.loads == 2 and state.views == 1                  # rebuilt; the camera stays
         rows = state.panel_rows()
         assert "air particles: off in this scene (none)" in labels(rows, "text")
@@ -239,7 +240,7 @@ def test_air_switch_rebuilds_the_scene_and_resets_keep_it(tmp_path):
         state.key("1")                                                # another scene: the file's model
         assert state.sim.scene.air.model == "particles" and state.air_model is None
         state.key("2")
-        assert state.set_air("grid") and state.sim.grid is not None and state.sim.air is None
+        assert state.set_air("grid") and state.sim.air.name == "grid"
         rows = state.panel_rows()
         assert any(t.startswith("air: grid 6 x 4 x 6") for t in labels(rows, "text"))
         slider = row(rows, "slider", "slice height (m)")

@@ -7,7 +7,7 @@ import numpy as np
 import pytest
 import taichi as ti
 
-from taichi_snow.binning import SCAN_BLOCK, Grid
+from taichi_snow.bins import SCAN_BLOCK, Bins as Grid
 from taichi_snow.runtime import fill
 
 MAXN = 256

@@ -60,7 +60,8 @@ def test_headless_run_writes_to_a_fresh_folder_not_to_the_tracked_screenshot(tmp
 
 
 def test_run_hands_the_playback_speed_to_the_window(monkeypatch, capsys):
-    from taichi_snow import app, render
+    from taichi_snow import render
+    from taichi_snow.render import window as app
     seen = {}
 
     class FakeDemo:

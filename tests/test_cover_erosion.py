@@ -33,9 +33,9 @@ def open_field(model, wind=WIND, count=2000, rate=7e-4, reaction=0.05):
 
 def uniform_air(sim, v):
     """The air moving at v everywhere: every free particle, or every fluid face of the grid."""
-    if sim.grid is not None:
+    if sim.scene.air.model == "grid":
         for a in range(3):
-            f = sim.grid.fluid.u[a]
+            f = sim.air.fluid.u[a]
             f.from_numpy(np.full(f.shape, v[a], dtype=np.float32))
     else:
         vel = sim.air.vel.to_numpy()
@@ -65,7 +65,7 @@ def test_erosion_flux_is_the_tominaga_law_of_the_near_surface_wind(model):
             sim.substeps_taken += 1          # the rounding's random stream follows the substeps
     erode(40)
     assert np.allclose(e.wind.to_numpy(), WIND, rtol=1e-5)
-    height = 0.5 * sim.grid.h[1] if model == "grid" else 4.0
+    height = 0.5 * sim.air.h[1] if model == "grid" else 4.0
     law = (ero.KAPPA / math.log(height / ero.Z0)) ** 2
     per_s = 7e-4 * ero.RHO_AIR * law * (WIND ** 2 - THRESHOLD ** 2) / 100.0 * 600.0   # m of depth per second
     lifted = e.lifted.to_numpy().astype(np.int64)
@@ -100,7 +100,7 @@ def test_the_grid_reads_the_wind_in_the_lowest_fluid_cell_over_terrain(tmp_path,
     d["terrain"] = {"heightmap": str(hm), "height": 9.0}
     d["air"]["slip"] = slip
     sim = Simulation(Scene.from_dict(d))
-    solid = sim.grid.fluid.solid.to_numpy()
+    solid = sim.air.fluid.solid.to_numpy()
     assert (solid != 0).any() and (solid[:, 1] != 0).any()     # GROUND cells above the lowest layer
     uniform_air(sim, [WIND, 0.0, 0.0])
     sim.run_phase("enforce")                                   # the solid cells' faces at rest

@@ -316,7 +316,7 @@ def test_one_bench_folder_the_results_in_docs():
 
 
 def test_the_validate_bench_writes_into_docs_results_by_default():
-    from taichi_snow.bench import validate
-    source = pathlib.Path(validate.__file__).read_text()
+    from taichi_snow.bench import validation
+    source = pathlib.Path(validation.__file__).read_text()
     defaults = re.findall(r'add_argument\("--(?:json|md|plot)", default="([^"]+)"', source)
     assert defaults and all(d.startswith("docs/results/") and (ROOT / d).exists() for d in defaults), defaults

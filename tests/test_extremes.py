@@ -14,7 +14,7 @@ from hypothesis import strategies as st
 
 from conftest import fresh_taichi
 from taichi_snow import Scene, SceneError, Simulation
-from taichi_snow.snow import GRAVITY, still_air_sigma
+from taichi_snow.physics import GRAVITY, scene_sigma
 from taichi_snow.watchdog import SPEED_FLOOR, SimulationDiverged, speed_bound
 
 SCENES = Path(__file__).resolve().parents[1] / "taichi_snow" / "scenes"
@@ -168,7 +168,7 @@ def test_ground_respawns_are_the_flakes_that_crossed_the_ground():
         st_ = sim.stats()
         assert 30 < sure.sum() <= st_["snow_respawned_ground"] <= sure.sum() + edge.sum()
         assert st_["snow_respawned_collision"] == 0
-        assert GRAVITY / (float(sim.snow.b[None]) * still_air_sigma(sc)) == pytest.approx(2.0, rel=1e-6)
+        assert GRAVITY / (float(sim.snow.b[None]) * scene_sigma(sc)) == pytest.approx(2.0, rel=1e-6)
 
 
 def test_a_blown_up_paper_run_raises_at_its_first_step():

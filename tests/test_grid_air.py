@@ -12,9 +12,9 @@ import pytest
 
 from conftest import ROOT
 from taichi_snow import Scene, Simulation
-from taichi_snow.grid.air import BUILDING, MOVER, building_cells
+from taichi_snow.grid.grid_air import BUILDING, MOVER, building_cells
 from taichi_snow.runtime import fill
-from taichi_snow.snow import GRAVITY
+from taichi_snow.physics import GRAVITY
 
 DT = 1 / 24
 
@@ -28,12 +28,12 @@ def grid_scene(**over) -> Scene:
 
 
 def faces(sim):
-    return [f.to_numpy().astype(np.float64) for f in sim.grid.fluid.u]
+    return [f.to_numpy().astype(np.float64) for f in sim.air.fluid.u]
 
 
 def face_positions(sim, a):
     """(n..., 3) positions of the faces of u[a]: ((i, j, k) + 0.5 - 0.5 e_a) h."""
-    shape, h = sim.grid.fluid.u[a].shape, np.asarray(sim.grid.h)
+    shape, h = sim.air.fluid.u[a].shape, np.asarray(sim.air.h)
     idx = np.stack(np.meshgrid(*[np.arange(n) for n in shape], indexing="ij"), -1).astype(float)
     off = np.full(3, 0.5)
     off[a] = 0.0
@@ -86,7 +86,7 @@ def test_a_local_box_forces_only_the_faces_inside_then_the_projection_spreads_it
         sim.run_phase("project", DT)
         ux = faces(sim)[0]
         assert np.abs(ux[~inside]).max() > 0.1 * 3.0 * DT              # the pressure carries it out
-        assert sim.grid.divergence()[0] <= scene.air.tolerance
+        assert sim.air.divergence()[0] <= scene.air.tolerance
 
 
 def test_a_gust_scales_the_source_by_one_plus_amplitude_sin():
@@ -113,8 +113,8 @@ def test_building_cells_are_those_whose_centre_lies_in_the_box_and_a_thin_box_ke
     expected[4, 0, 10] = True                         # the cell holding the thin box's centre
     assert np.array_equal(building_cells([box, thin], (13, 8, 13), (4.0, 4.0, 4.0)), expected)
     with Simulation(scene) as sim:
-        assert np.array_equal(sim.grid.solid_mask(), expected)
-        assert np.all(sim.grid.fluid.solid.to_numpy()[expected] == BUILDING)
+        assert np.array_equal(sim.air.solid_mask(), expected)
+        assert np.all(sim.air.fluid.solid.to_numpy()[expected] == BUILDING)
         assert sim.snapshot()["grid_solid"].dtype == bool
 
 
@@ -122,16 +122,16 @@ def test_a_mover_sphere_moves_its_solid_cells_along_the_path_and_leaves_a_wake()
     speed, y, z = 8.0, 14.0, 26.0
     scene = grid_scene(movers=[{"path": [[2, y, z], [50, y, z]], "speed": speed, "radius": 4.0, "loop": False}])
     with Simulation(scene) as sim:
-        h = np.asarray(sim.grid.h)
-        centres = (np.stack(np.meshgrid(*[np.arange(n) for n in sim.grid.shape], indexing="ij"), -1) + 0.5) * h
+        h = np.asarray(sim.air.h)
+        centres = (np.stack(np.meshgrid(*[np.arange(n) for n in sim.air.shape], indexing="ij"), -1) + 0.5) * h
         for steps in (6, 42):
             sim.step(steps - sim.steps_done)
-            solid = sim.grid.fluid.solid.to_numpy()
+            solid = sim.air.fluid.solid.to_numpy()
             x = 2.0 + speed * sim.t                   # the path point at the end of the last substep
             inside = np.linalg.norm(centres - [x, y, z], axis=-1) <= 4.0
             assert np.array_equal(solid == MOVER, inside), steps
-            assert np.allclose(sim.grid.fluid.solid_vel.to_numpy()[inside], [speed, 0, 0])
-        vel = sim.grid.cell_velocity()
+            assert np.allclose(sim.air.fluid.solid_vel.to_numpy()[inside], [speed, 0, 0])
+        vel = sim.air.cell_velocity()
         behind = (centres[..., 0] < x - 8.0) & (np.abs(centres[..., 1] - y) <= 4) & (np.abs(centres[..., 2] - z) <= 4)
         far = np.abs(centres[..., 2] - z) >= 20
         wake = np.linalg.norm(vel[behind], axis=-1).mean()
@@ -161,12 +161,12 @@ def test_flakes_never_end_a_step_in_a_solid_cell_or_a_building_box():
                        movers=[{"path": [[0, 26, 6], [52, 26, 6]], "speed": 8.0, "radius": 3.0}])
     lo, hi = np.array(box[0]), np.array(box[1])
     with Simulation(scene) as sim:
-        h = np.asarray(sim.grid.h)
+        h = np.asarray(sim.air.h)
         for _ in range(12):
             sim.step(4)
             snap = sim.snapshot()
             p = snap["snow_pos"]
-            cell = np.minimum((p / h).astype(int), np.array(sim.grid.shape) - 1)
+            cell = np.minimum((p / h).astype(int), np.array(sim.air.shape) - 1)
             assert not snap["grid_solid"][tuple(cell.T)].any()
             assert not np.all((p >= lo) & (p <= hi), axis=1).any()
         st = sim.stats()
@@ -182,9 +182,9 @@ def test_air_plus_snow_momentum_is_conserved_through_the_reaction():
         snap = sim.snapshot()
         snap["snow_vel"] = rng.normal(0.0, 2.0, (n, 3))
         sim.restore(snap)
-        for f in sim.grid.fluid.u:                    # any face field: this tests the exchange only
+        for f in sim.air.fluid.u:                    # any face field: this tests the exchange only
             fill(f, rng.normal(0.0, 1.0, f.shape))
-        hx, hy, hz = sim.grid.h
+        hx, hy, hz = sim.air.h
         m = alpha_b * scene.domain.spacing ** 3       # a flake's mass, rho_air = 1
 
         def momentum():
@@ -210,7 +210,7 @@ from taichi_snow.runtime import fill
 runtime.ensure("cpu", "f32", threads=int(sys.argv[1]))
 sim = Simulation(Scene.from_dict(json.loads(sys.argv[2])), watchdog_every=0)
 rng = np.random.default_rng(1)
-for f in sim.grid.fluid.u:                     # a seeded wind; only the snow and its reaction run
+for f in sim.air.fluid.u:                     # a seeded wind; only the snow and its reaction run
     fill(f, rng.normal(0.0, 2.0, f.shape))
 sim.snow.sort()                                # flakes in grid-cell order
 for k in range(12):
@@ -218,7 +218,7 @@ for k in range(12):
     sim.run_phase("reaction")
     sim.substeps_taken += 1
 h = hashlib.sha256()
-for f in list(sim.grid.fluid.u) + [sim.snow.pos, sim.snow.vel]:
+for f in list(sim.air.fluid.u) + [sim.snow.pos, sim.snow.vel]:
     h.update(np.ascontiguousarray(f.to_numpy()).tobytes())
 print(json.dumps({"hash": h.hexdigest(), "chunks": sim.snow.sums.chunks}))
 """

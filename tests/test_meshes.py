@@ -7,7 +7,7 @@ import pytest
 import trimesh
 
 from taichi_snow.geometry.solids import Solids
-from taichi_snow.grid.air import building_cells
+from taichi_snow.grid.grid_air import building_cells
 from taichi_snow.scene import Scene
 from taichi_snow.simulation import Simulation
 

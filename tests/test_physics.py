@@ -3,10 +3,11 @@ import numpy as np
 import pytest
 
 from taichi_snow import Scene, Simulation, metrics
-from taichi_snow.air import Air
-from taichi_snow.binning import Grid
-from taichi_snow.lattice import path_point
-from taichi_snow.snow import GRAVITY, SORT_EVERY, Snow, drag_coefficient, still_air_sigma
+from taichi_snow.bins import Bins
+from taichi_snow.particles.particle_air import ParticleAir
+from taichi_snow.paths import path_point
+from taichi_snow.physics import GRAVITY, scene_drag, scene_sigma
+from taichi_snow.snow import SORT_EVERY, Snow
 
 
 from taichi_snow.bench.trade import sample as run_snapshots  # noqa: E402  (warm steps, n snapshots, every)
@@ -33,8 +34,8 @@ def test_still_air_sigma_is_the_mean_weight_sum_over_the_lattice(scene_path):
     d[..., [0, 2]] -= size[[0, 2]] * np.round(d[..., [0, 2]] / size[[0, 2]])
     r = np.linalg.norm(d, axis=2)
     sums = np.where(r <= re, (re - r) / re, 0.0).sum(axis=1)
-    assert sums.mean() == pytest.approx(still_air_sigma(scene), rel=0.03)
-    assert drag_coefficient(scene) == pytest.approx(GRAVITY / (scene.snow.fall_speed * sums.mean()), rel=0.03)
+    assert sums.mean() == pytest.approx(scene_sigma(scene), rel=0.03)
+    assert scene_drag(scene) == pytest.approx(GRAVITY / (scene.snow.fall_speed * sums.mean()), rel=0.03)
 
 
 def foil(integrator, drag, dt, count=20):
@@ -53,7 +54,7 @@ def test_stable_drag_is_the_closed_form():
     errors = {}
     for integrator in ("stable", "paper"):
         scene = foil(integrator, b, dt)
-        k = b * still_air_sigma(scene)
+        k = b * scene_sigma(scene)
         with Simulation(scene) as sim:
             snap = sim.snapshot()
             u0 = np.array([1.5, 0.8, -0.6])
@@ -77,7 +78,7 @@ def test_paper_drag_overshoots_past_b_sigma_dt_2(x, grows):
     """(2.11) explicit: a velocity off the air's, e, becomes (1 - b sum w2 dt) e each step: it
     decays in alternating sign below b sum w2 dt = 2 and grows above it."""
     dt = 1 / 24
-    sigma = still_air_sigma(foil("paper", 1.0, dt))
+    sigma = scene_sigma(foil("paper", 1.0, dt))
     scene = foil("paper", x / (sigma * dt), dt)
     with Simulation(scene) as sim:
         snap = sim.snapshot()
@@ -292,11 +293,11 @@ def test_gpu_code_paths_run_on_the_cpu_give_the_cpu_statistics(scene_path, monke
     scene = Scene.load(scene_path("building")).replace(**{"snow.count": 4000})
     out = []
     for gpu in (False, True):
-        monkeypatch.setattr(Grid, "force_parallel", gpu)
+        monkeypatch.setattr(Bins, "force_parallel", gpu)
         monkeypatch.setattr(Snow, "force_atomic", gpu)
-        monkeypatch.setattr(Air, "force_atomic", gpu)
+        monkeypatch.setattr(ParticleAir, "force_atomic", gpu)
         with Simulation(scene) as sim:
-            assert sim.air.grid.parallel == gpu and sim.snow.atomic == gpu and sim.air.atomic == gpu
+            assert sim.air.bins.parallel == gpu and sim.snow.atomic == gpu and sim.air.atomic == gpu
             snaps = run_snapshots(sim, 96, 8, 12)
         free = [s["air_kind"] == 0 for s in snaps]
         out.append((np.mean([metrics.fall_speed(s, 4, 28) for s in snaps]),

@@ -10,7 +10,8 @@ import pytest
 
 from conftest import ROOT, fresh_taichi
 from taichi_snow import Scene, Simulation, config
-from taichi_snow.snow import SORT_EVERY, still_air_sigma
+from taichi_snow.physics import scene_sigma
+from taichi_snow.snow import SORT_EVERY
 
 EVERYTHING = {   # every phase of the table: wind, gusts, movers, walls, viscosity, buildings, reaction
     "name": "every phase", "seed": 11, "time": {"integrator": "paper"},
@@ -112,10 +113,10 @@ def test_stats_follow_live_dt_and_b():
         st = sim.stats()
         assert st["sim_time_s"] == pytest.approx(10 * 0.04 + 30 * 0.01, rel=1e-12)
         assert st["steps"] == 40 and st["dt"] == 0.01
-        b0 = 9.81 / (1.0 * still_air_sigma(scene))
+        b0 = 9.81 / (1.0 * scene_sigma(scene))
         assert st["drag_b"] == pytest.approx(2.0 * b0, rel=1e-6)
         # the snow did feel the new b: with jitter 0 it falls at the new still-air speed
-        assert -st["snow_mean_velocity"][1] == pytest.approx(9.81 / (st["drag_b"] * still_air_sigma(scene)), rel=5e-3)
+        assert -st["snow_mean_velocity"][1] == pytest.approx(9.81 / (st["drag_b"] * scene_sigma(scene)), rel=5e-3)
 
 
 GRID_EVERYTHING = {**EVERYTHING, "name": "every grid phase",

@@ -1,5 +1,5 @@
 """The lid-driven cavity's centreline velocities of Ghia, Ghia & Shin (1982), the reference the grid
-air is validated against (taichi_snow.bench.validate, tests/test_grid_validation.py).
+air is validated against (taichi_snow.bench.validation, tests/test_grid_validation.py).
 
 Source: U. Ghia, K. N. Ghia and C. T. Shin, "High-Re solutions for incompressible flow using the
 Navier-Stokes equations and a multigrid method", J. Comput. Phys. 48 (1982) 387-411:

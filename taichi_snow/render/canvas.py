@@ -11,7 +11,7 @@ buffers they share.
    domain footprint, a darker plane beyond, fading into the horizon), ``_box`` (the buildings, slab
    method, Lambert shading with a fixed sun plus ambient) and ``_sphere`` (the movers, analytic, with
    a highlight), with the buildings' and movers' shadows on everything. In a scene with a snow
-   cover (render/cover.py), ``_cover_hit`` then marches the ray through the thin slab above each
+   cover (render/cover_shape.py), ``_cover_hit`` then marches the ray through the thin slab above each
    surface level (the ground, each roof height; as thick as that level's deepest column) up to the
    surface hit, finds where it enters the height field (the bilinear blend of the column centres on
    that surface only) and shades the snow by the field's gradient, with shadows, over the surface's
@@ -56,12 +56,12 @@ from .canvas_cover import COVER_STEP, CoverRays
 from .canvas_overlays import (AIR_FIXED, AIR_FREE, EXPOSURE, FLAKE_PEAK, FLAKE_SOFT, N_LAYERS, SNOW, TILE, VECTOR,
                               WIND, WIRE, Overlays)
 from .canvas_solids import SolidRays
-from .cover import COVER_UP, FULL_DEPTH, cover_of, render_base, surfaces
-from .geometry import (AIR_RADIUS, MoverSpheres, air_particles, air_ranges, building_boxes, flake_scale,
+from .cover_shape import COVER_UP, FULL_DEPTH, cover_of, render_base, surfaces
+from .drawables import (AIR_RADIUS, MoverSpheres, air_particles, air_ranges, building_boxes, flake_scale,
                        frame_edges)
 from .options import RenderOptions, check_size
 from .shapes import MESH, SKIRT, Shapes
-from .wind import capacity, default_slice_height, grid_wind
+from .wind_arrows import capacity, default_slice_height, grid_wind
 
 
 

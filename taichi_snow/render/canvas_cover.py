@@ -1,4 +1,4 @@
-"""The canvas's snow cover (render/cover.py's data): on box scenes, `_cover_hit` marches a ray through
+"""The canvas's snow cover (render/cover_shape.py's data): on box scenes, `_cover_hit` marches a ray through
 the thin slab above each surface level and finds where it enters the height field (the bilinear blend
 of the column centres on that surface only); on scenes with meshes or terrain, `_decal` gives the snow
 on whatever upward surface a ray met. A mixin of CanvasRenderer (render/canvas.py).
@@ -8,7 +8,7 @@ import taichi as ti
 
 from ..runtime import fill
 from .camera import FAR, NEAR
-from .cover import slabs
+from .cover_shape import slabs
 
 COVER_STEP = 0.35               # the cover's slabs are marched in steps of this many columns ...
 MAX_COVER_STEPS = 96            # ... at most this many per slab and ray,
@@ -54,7 +54,7 @@ class CoverRays:
             ns = ti.Vector([-(hx + gx / (2.0 * e)), 1.0, -(hz + gz / (2.0 * e))]).normalized()
         return depth, ns
 
-    # ---------------------------------------------------------------- the snow cover (render/cover.py)
+    # ---------------------------------------------------------------- the snow cover (render/cover_shape.py)
     @ti.func
     def _blend(self, x, z, level, bases: ti.template()):
         """(acc, wsum): the bilinear weights of the four column centres nearest (x, z) whose surface

@@ -11,7 +11,7 @@ import taichi as ti
 from ..runtime import fill
 from . import palette
 from .camera import FAR, NEAR
-from .wind import LEVELS, wind_slice
+from .wind_arrows import LEVELS, wind_slice
 
 # Coverage layers, blended in this order over the opaque background.
 WIRE, AIR_FIXED, AIR_FREE, SNOW, VECTOR, WIND = range(6)

@@ -5,7 +5,7 @@ footprint with its grid every spacing, a darker plane around it), the domain fra
 boxes, the mover spheres (same list and radii as the canvas), free air red and fixed air purple
 (AIR_RADIUS spacings, the same ranges), snow (RenderOptions.snow_size: soft layered flakes with a tail,
 faded toward the sky far away, or with show_vectors the seed's balls and velocity vectors), the snow
-cover (render/cover.py's mesh, rebuilt as it changes; it hides the ground's grid) and, on grid
+cover (render/cover_shape.py's mesh, rebuilt as it changes; it hides the ground's grid) and, on grid
 air, the wind's arrows on a slice (wind.wind_slice, the same segments and colours). A scene with
 mesh buildings or a terrain (render/shapes.py) adds the meshes to the boxes' mesh (flat shaded, in
 BUILDING), puts the terrain (smooth normals, fogged per vertex like the ground; its skirt down to
@@ -15,7 +15,7 @@ light is the canvas's: ambient AMBIENT and a far point light along SUN of streng
 GGUI has no sky gradient, fog or shadows: the sky is one colour, SKY_FLAT. GGUI 1.7.4 draws a
 particle of radius r as a ball of r x width / height; the drawer passes r x height / width.
 
-Shared by the interactive window (app.py) and the headless renderer (HeadlessGGUI). GGUI wants f32
+Shared by the interactive window (render/window.py) and the headless renderer (HeadlessGGUI). GGUI wants f32
 fields, so the drawer keeps its own f32 copies, filled by kernels each frame, in one SNode tree
 (runtime.arena) that close() frees.
 """
@@ -25,13 +25,13 @@ import taichi as ti
 from .. import runtime
 from ..runtime import fill
 from . import palette
-from .cover import (COVER_UP, corner_floor, cover_colours, cover_mesh, cover_of, on_meshes, render_base,
+from .cover_shape import (COVER_UP, corner_floor, cover_colours, cover_mesh, cover_of, on_meshes, render_base,
                     roof_mesh)
-from .geometry import (AIR_RADIUS, GROUND_REACH, MoverSpheres, air_particles, air_ranges, box_mesh, building_boxes,
+from .drawables import (AIR_RADIUS, GROUND_REACH, MoverSpheres, air_particles, air_ranges, box_mesh, building_boxes,
                        flake_scale, frame_edges, ground_grid, ground_mesh)
 from .options import check_size
 from .shapes import Shapes
-from .wind import capacity, default_slice_height, grid_wind, level_colour, wind_slice
+from .wind_arrows import capacity, default_slice_height, grid_wind, level_colour, wind_slice
 
 LIGHT_DISTANCE = 100.0      # the point light sits this many domain sides away along SUN: nearly parallel
 LINE_WIDTH, VECTOR_WIDTH, WIND_WIDTH = 1.5, 1.0, 2.0     # line widths (ground grid and frame; vectors;
@@ -185,7 +185,7 @@ class GGUIDrawer:
             self.flake_c[j] = ti.Vector([rgb[0], rgb[1], rgb[2], TAIL[1] * keep * fast])
 
     def _draw_cover(self, scene, eye, sides, shown=True):
-        """The cover's mesh (render/cover.py), rebuilt when the cover, the eye or the fog changes;
+        """The cover's mesh (render/cover_shape.py), rebuilt when the cover, the eye or the fog changes;
         not `shown`, drawn empty (see draw)."""
         c = self.cover
         top = c.top.to_numpy() if shown else None

@@ -17,7 +17,7 @@ class RenderOptions:
     vector_scale: float = 0.5
     snow_size: float = 0.35       # flake radius in metres (projected; at least 1 pixel)
     show_cover: bool = True       # scenes with a cover: the snow lying on the ground and the roofs
-    show_wind: bool = True        # grid air only: the wind as arrows on a horizontal slice (render/wind.py)
+    show_wind: bool = True        # grid air only: the wind as arrows on a horizontal slice (render/wind_arrows.py)
     slice_height: float = None    # metres; None: half the tallest building, or a quarter of the domain
 
 

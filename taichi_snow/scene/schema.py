@@ -9,11 +9,12 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 from .. import limits
+from ..air import MODELS as _air_registry
 
 INTEGRATORS = ("paper", "stable")
 SIDES = ("periodic", "walls")
 LAYERS = ("bottom", "top")
-AIR_MODELS = ("particles", "grid", "none")
+AIR_MODELS = _air_registry.keys()   # the registered air models (air/__init__.py), live: a registered one is valid
 ADVECTIONS = ("semi-lagrangian", "maccormack")
 SLIPS = ("free", "no-slip")
 INITIAL = ("column", "spawn")

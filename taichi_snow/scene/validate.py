@@ -16,7 +16,7 @@ import numpy as np
 
 from .. import limits
 from ..cover import budget
-from . import geometry, schema
+from . import schema, solid_files
 from .errors import SceneError
 
 _COMPARE = {">": operator.gt, ">=": operator.ge, "<": operator.lt, "<=": operator.le}
@@ -287,7 +287,7 @@ def check(data, ctx: Ctx) -> dict:
     out["cover"] = None if data.get("cover") is None else section(ctx, "cover", data["cover"], "cover")
     out["terrain"] = None if data.get("terrain") is None else _terrain(ctx, "terrain", data["terrain"])
     against_domain(out, ctx)
-    geometry.check(out, ctx, domain_size(out["domain"]), out["snow"]["spawn"] or default_spawn(out["domain"]))
+    solid_files.check(out, ctx, domain_size(out["domain"]), out["snow"]["spawn"] or default_spawn(out["domain"]))
     sizes(out, ctx)
     if out["cover"] is not None:
         _cover(out, ctx)

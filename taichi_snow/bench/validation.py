@@ -14,7 +14,7 @@ Cases, each built through the Python API (no scene):
   is the distance from the lee face to where the time-mean streamwise velocity of the lowest face row on
   the centreline turns positive, in H, beside Martinuzzi & Tropea (1993).
 
-`python -m taichi_snow.bench.validate [--quick] [--threads N]` writes docs/results/validation.json, .md and .png;
+`python -m taichi_snow.bench.validation [--quick] [--threads N]` writes docs/results/validation.json, .md and .png;
 `--only cube --keep docs/results/validation.json` reruns the cubes and keeps the other cases; `--render JSON` rewrites
 the .md and .png from a results file without running (with `--keep OTHER.json`: merged, --json written too).
 """
@@ -356,7 +356,7 @@ def table(out):
     body = "".join(f"| {a} | {b} | {c} | {d} | {e} | {f} | {g:.1f} |\n" for a, b, c, d, e, f, g in rows(out))
     only = tuple(out.get("only", KINDS))
     flags = (" --quick" if out["quick"] else "") + ("".join(" --only " + k for k in only) if only != KINDS else "")
-    command = out.get("command") or f"`python -m taichi_snow.bench.validate{flags}`"
+    command = out.get("command") or f"`python -m taichi_snow.bench.validation{flags}`"
     return (f"Grid air validation ({out['machine']}, {out['threads']} thread(s), {out['precision']}; "
             f"{command})\n\n" + head + body)
 
@@ -475,7 +475,7 @@ def run(json_path=None, md_path=None, plot_path=None, quick=False, threads=None,
 
 
 def main(argv=None):
-    p = argparse.ArgumentParser(prog="python -m taichi_snow.bench.validate", description=__doc__.split("\n")[0])
+    p = argparse.ArgumentParser(prog="python -m taichi_snow.bench.validation", description=__doc__.split("\n")[0])
     p.add_argument("--quick", action="store_true", help="fewer resolutions (16 and 32 cells; 4 cells per H)")
     p.add_argument("--json", default="docs/results/validation.json")
     p.add_argument("--md", default="docs/results/validation.md")
@@ -498,7 +498,7 @@ def main(argv=None):
             out = merge(json.load(f), keep)
         print(write_outputs(out, table(out), a.json if keep else None, a.md, a.plot, plot))
         return 0
-    command = "`python -m taichi_snow.bench.validate" + "".join(" " + x for x in (argv or sys.argv[1:])) + "`"
+    command = "`python -m taichi_snow.bench.validation" + "".join(" " + x for x in (argv or sys.argv[1:])) + "`"
     _, text = run(a.json, a.md, a.plot, quick=a.quick, threads=a.threads, say=lambda m: print(m, flush=True),
                   only=tuple(a.only or KINDS), keep=keep, command=command,
                   cubes=None if not a.cube else [(int(c.split(":")[0]), c.split(":")[1]) for c in a.cube])

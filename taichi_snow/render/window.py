@@ -23,9 +23,9 @@ from pathlib import Path
 import numpy as np
 import taichi as ti
 
-from . import runtime
-from .render import Camera, RenderOptions, check_size
-from .scene import Scene, SceneError
+from .. import air as air_models, runtime
+from . import Camera, RenderOptions, check_size
+from ..scene import Scene, SceneError
 
 MAX_FRAME_WALL = 0.25      # s: a frame is credited at most this much wall time (a stall is dropped)
 MAX_STEPS_PER_FRAME = 16   # steps: beyond this a frame drops what it owes rather than spiral
@@ -34,7 +34,7 @@ BEHIND = 0.9               # the panel says "behind" when sim/real is under this
 GUST_CLIP = 20.0           # m/s: the hand gust's push, per axis, at most
 GUST_SECONDS = 0.5         # the drag's length is pushed into the air over this long
 GUST_RADIUS = 2.0          # spacings: the hand gust's reach
-AIR_MODELS = ("particles", "grid", "none")
+AIR_MODELS = air_models.MODELS.keys()   # the registered air models (air/__init__.py), live
 
 
 def display_available() -> bool:
@@ -150,7 +150,7 @@ class DemoState:
     def set_air(self, model) -> bool:
         """Rebuild the current scene on air model `model` (one of AIR_MODELS), from its start; a
         scene too big to build on that model keeps the current one and says why in the panel."""
-        from .limits import check_scene
+        from ..limits import check_scene
         if model not in AIR_MODELS:
             raise ValueError(f"unknown air model {model!r}; choose {', '.join(AIR_MODELS)}")
         if model == self.scene.air.model:
@@ -166,7 +166,7 @@ class DemoState:
 
     def _build(self, scene):
         """Close the live Simulation and drawer, then make the scene's (the session's precision)."""
-        from .simulation import Simulation
+        from ..simulation import Simulation
         self.close()
         self.sim = Simulation(scene, arch=self.arch, precision=self.precision)
         self.drawer = self.make_drawer(self.sim) if self.make_drawer is not None else None
@@ -222,8 +222,8 @@ class DemoState:
 
     def slice_height(self) -> float:
         """Metres: the height of the slice the grid wind is drawn on (RenderOptions.slice_height, or
-        the scene's default, render.wind.default_slice_height)."""
-        from .render.wind import default_slice_height
+        the scene's default, render.wind_arrows.default_slice_height)."""
+        from .wind_arrows import default_slice_height
         h = self.options.slice_height
         return default_slice_height(self.scene) if h is None else float(h)
 
@@ -247,7 +247,7 @@ class DemoState:
         """The panel, top to bottom: ("text", line), ("button", label, action), ("checkbox", label,
         option name), ("slider", label, "float"|"int", value, lo, hi, setter). A control for a
         feature the scene compiled out is a text line saying so, not a slider that does nothing."""
-        from .render.geometry import air_particles
+        from .drawables import air_particles
         sim = self.sim
         air = air_particles(sim)
         ground, coll = sim.snow.respawned.to_numpy()
@@ -309,7 +309,7 @@ class DemoState:
     def _cover_line(self) -> str:
         """The cover's readout: its mean and max depth, read from its fields (as stats() gives them,
         without the snapshot stats() takes)."""
-        from .render.cover import depth_readout
+        from .cover_shape import depth_readout
         mean, top = depth_readout(self.sim.cover)
         return f"cover: mean {100 * mean:.1f} cm  max {100 * top:.1f} cm"
 
@@ -329,7 +329,7 @@ class Demo:
 
     def __init__(self, scene_path, arch="cpu", size=(1280, 720), first=None, precision="f32", speed=1.0,
                  options=None):
-        from .render.ggui import GGUIDrawer
+        from .ggui import GGUIDrawer
         check_size(*size)
         self.size = tuple(size)
         # Taichi is initialised (once) by the state, before the window: never re-initialised under it.
@@ -349,8 +349,8 @@ class Demo:
 
     def _camera(self):
         """The GGUI camera, reset to the scene's view whenever a scene is (re)loaded."""
-        from .render.geometry import GROUND_REACH
-        from .render.ggui import make_ti_camera
+        from .drawables import GROUND_REACH
+        from .ggui import make_ti_camera
         if self._camera_for != self.state.views:
             self._camera_for = self.state.views
             self.cam_model = Camera.for_scene(self.state.scene)
@@ -368,7 +368,7 @@ class Demo:
 
     def gust_by_hand(self):
         """Left-drag: push the free air near the point under the cursor, along the drag."""
-        from .render.geometry import air_particles
+        from .drawables import air_particles
         air = air_particles(self.sim)
         if air is None:
             return
@@ -415,7 +415,7 @@ class Demo:
 
     # -- loop -------------------------------------------------------------------------------
     def frame(self):
-        from .render import palette
+        from . import palette
         self.state.advance()
         t1 = time.perf_counter()
         camera = self._camera()

@@ -12,10 +12,9 @@ import tempfile
 import traceback
 from pathlib import Path
 
-from . import data
+from . import backends, data
 from .scene import Scene, SceneError
 
-ARCH_CHOICES = ["cpu", "gpu", "cuda", "vulkan", "metal"]
 HEADLESS_FRAMES = 480   # 20 s of snow at the seed's 24 steps/s: long enough for each scene's effect
 
 # Upper bounds on what a flag may ask for, checked before anything is allocated.
@@ -532,7 +531,7 @@ def threads_flag(q):
 
 
 def view_flags(q):
-    q.add_argument("--arch", choices=ARCH_CHOICES, default="cpu")
+    q.add_argument("--arch", choices=backends.ARCHS, default="cpu")
     q.add_argument("--size", type=_size, default=(1280, 720), help="WIDTHxHEIGHT, default 1280x720")
     q.add_argument("--show-air", action="store_true", help="show the air particles")
     q.add_argument("--vectors", action="store_true", help="show snow velocity vectors")
@@ -575,7 +574,7 @@ def build_parser() -> argparse.ArgumentParser:
     s = command("simulate", cmd_simulate)
     s.add_argument("scene", help=SCENE_HELP)
     s.add_argument("--steps", type=int, default=240)
-    s.add_argument("--arch", choices=ARCH_CHOICES, default="cpu")
+    s.add_argument("--arch", choices=backends.ARCHS, default="cpu")
     s.add_argument("--seed", type=int, default=None)
     s.add_argument("--json", action="store_true", help="print one JSON object of statistics")
     s.add_argument("--out", metavar="STATE.npz", help="write a checkpoint (continue it with --resume)")
@@ -627,7 +626,7 @@ def build_parser() -> argparse.ArgumentParser:
     b.add_argument("--md", help="write the table as Markdown")
     b.add_argument("--seconds", type=float, default=20.0, help="trade: simulated seconds sampled per scene")
     b.add_argument("--quick", action="store_true", help="speed, validate: smaller sizes only")
-    b.add_argument("--arch", default="cpu", choices=ARCH_CHOICES,
+    b.add_argument("--arch", default="cpu", choices=backends.ARCHS,
                    help="speed: the Taichi backend (a GPU adds 10M flakes)")
     return p
 

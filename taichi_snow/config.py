@@ -9,13 +9,9 @@ from dataclasses import dataclass
 import numpy as np
 
 from .domain import periodic_axes
+from .limits import CHUNKS
 from .particles import lattice
 
-# The per-chunk sums (accumulate.ChunkSums) cut their owners into this many runs, each run
-# serially in a fixed order and the runs added in order. It is fixed, not taken from the machine,
-# so that the order of every float sum, and with it every result, is the same on any machine and
-# any number of threads; 16 runs keep up to 16 cores busy.
-CHUNKS = 16
 
 
 @dataclass(frozen=True)

@@ -14,10 +14,14 @@ reaction's per-chunk sums over the faces and the snow's binning grid at the grid
 import math
 import os
 
-MAX_SUBSTEPS = 4096          # = simulation.MAX_SUBSTEPS, the most substeps a step may take
+MAX_SUBSTEPS = 4096          # the most substeps a step may take (simulation.py)
 MAX_PARTICLES = 2**31 - 1    # particle indices and counts are 32-bit ints in the kernels
 MAX_CELLS = 2**31 - 1        # so are the binning grids' cell indices
-MAX_CHUNKS = 16              # rows of the per-chunk sums (config.CHUNKS; a test keeps them equal)
+# The per-chunk sums (chunk_sums.ChunkSums) cut their owners into this many runs, each run
+# serially in a fixed order and the runs added in order. It is fixed, not taken from the machine,
+# so that the order of every float sum, and with it every result, is the same on any machine and
+# any number of threads; 16 runs keep up to 16 cores busy.
+CHUNKS = 16
 
 FLOAT = 8                    # bytes of a float at f64
 INT = 4                      # bytes of an i32 / u32
@@ -44,7 +48,7 @@ GRID_FLOATS_PER_CELL = 46
 GRID_CELL_BYTES = GRID_FLOATS_PER_CELL * FLOAT   # 368 B (184 B at f32)
 # The snow's reaction on the grid (grid/coupling.py): per face, one float for each of the per-chunk
 # sums' rows (accumulate.ChunkSums(1, flakes, faces, chunks)), when the scene reacts.
-GRID_REACTION_FACE_BYTES = MAX_CHUNKS * FLOAT
+GRID_REACTION_FACE_BYTES = CHUNKS * FLOAT
 MAX_GRID_AXIS = 4096         # cells per axis, whatever the other axes: a 32-bit index along any axis
                              # then never nears its bound (the total faces are bounded by MAX_CELLS)
 
@@ -78,7 +82,7 @@ def grid_cells(size, cell_min: float, periodic) -> int:
 def grid_shape(size, cell: float) -> tuple:
     """Cells of the grid air along each axis: ``max(1, round(size_a / cell))`` (grid.fluid.grid_shape's
     formula, here without Taichi so a scene is checked before anything is built)."""
-    return tuple(max(1, round(s / cell)) for s in size)
+    return tuple(max(1, int(round(float(s) / cell))) for s in size)
 
 
 def grid_faces(shape, periodic) -> int:
@@ -119,7 +123,7 @@ def estimate(cells, spacing, sides="periodic", air_model="particles", air_reach=
             parts["air.cell"] += grid_cells(size, min(s / n for s, n in zip(size, shape)), periodic) * CELL_BYTES
     if air_model == "particles":
         n_air = math.prod(cells) + extra_air
-        parts["domain.cells"] = n_air * (AIR_BYTES + MAX_CHUNKS * FREE_CHUNK_BYTES)
+        parts["domain.cells"] = n_air * (AIR_BYTES + CHUNKS * FREE_CHUNK_BYTES)
         parts["air.reach"] = grid_cells(size, air_reach * spacing, periodic) * CELL_BYTES
         parts["snow.reach"] = 2 * grid_cells(size, query, periodic) * CELL_BYTES  # air.fine and the snow's
     return parts
@@ -137,7 +141,7 @@ def counts(cells, spacing, sides="periodic", air_model="particles", air_reach=2.
             out["air.cell"] = (shape[a], MAX_GRID_AXIS, f"grid cells along {'xyz'[a]} ({cells[a] * spacing:g} m "
                                f"/ {cell:g} m per cell)", f"the {MAX_GRID_AXIS} a grid axis may have")
         else:   # the reaction's sums index (chunk, face) as one 32-bit number
-            rows = MAX_CHUNKS if reaction > 0 and snow_count > 0 else 1
+            rows = CHUNKS if reaction > 0 and snow_count > 0 else 1
             faces = grid_faces(shape, (sides == "periodic", False, sides == "periodic"))
             out["air.cell"] = (rows * faces, MAX_CELLS, f"grid {'face sums' if rows > 1 else 'faces'} ("
                                f"{' x '.join(str(n) for n in shape)} cells{f', {rows} rows' if rows > 1 else ''})")

@@ -45,7 +45,7 @@ POINTS = [
     Point("grid_2m_mc", "grid, 2 m, MacCormack", grid_knobs(2.0, "maccormack")),
 ]
 # The lee reference: the finest grid run, a fluid solution (its convergence: bench trade's `reference_check`).
-# It was the particle model's finest run (paper, 2 m, 8 substeps, f64) before the grid air (issue 10).
+# It was the particle model's finest run (paper, 2 m, 8 substeps, f64) before the grid air existed.
 REFERENCE = Point("reference", "reference: grid, 1 m, MacCormack", grid_knobs(1.0, "maccormack"))
 BY_ID = {p.id: p for p in POINTS + [REFERENCE]}
 

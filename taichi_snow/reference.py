@@ -1,4 +1,4 @@
-"""A plain float64 NumPy + SciPy (cKDTree) implementation of one `paper` step (MODEL.md 2.6-2.13).
+"""A plain float64 NumPy + SciPy (cKDTree) implementation of one `paper` step (docs/model.md 2.6-2.13).
 
 It is the test oracle for the Taichi kernels and the peer a Python user would write instead.
 Flakes that respawn in the step are flagged, not placed (their new place comes from the

@@ -8,8 +8,10 @@ import numpy as np
 
 import taichi as ti
 
-ARCHS = {"cpu": ti.cpu, "gpu": ti.gpu, "cuda": ti.cuda, "vulkan": ti.vulkan, "metal": ti.metal}
-PRECISIONS = {"f32": ti.f32, "f64": ti.f64}
+from . import backends
+
+ARCHS = {name: getattr(ti, name) for name in backends.ARCHS}
+PRECISIONS = {name: getattr(ti, name) for name in backends.PRECISIONS}
 
 _current = None  # (arch, precision, threads) of the live Taichi runtime
 
@@ -71,7 +73,7 @@ def serial(items: int, ns_per_item: float = 10.0) -> bool:
 
 # Taichi's CPU range-for hands a thread blocks of >= 512 iterations (loop_config's block_dim is not
 # used there), so a loop meant to run `chunks` serial runs in parallel puts run c at iteration c * 512
-# (accumulate.ChunkSums; the number of runs is config.CHUNKS, fixed for every machine).
+# (chunk_sums.ChunkSums; the number of runs is limits.CHUNKS, fixed for every machine).
 CPU_BLOCK = 512
 
 

@@ -11,6 +11,7 @@ import taichi as ti
 
 from . import air as air_models, config, runtime
 from .cover.budget import plan_for as cover_budget
+from .limits import MAX_SUBSTEPS
 from .particles import lattice
 from .particles.lattice import PUBLIC_KIND
 from .runtime import fill
@@ -22,7 +23,6 @@ from .wind import Wind
 
 
 CFL = 0.2              # stable: the largest displacement in a substep, in cells of the air (0.5 x 0.4)
-MAX_SUBSTEPS = 4096
 CHECKPOINT_VERSION = 1
 
 

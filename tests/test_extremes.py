@@ -1,4 +1,4 @@
-"""Numerical stability at the extremes (issue: speed/accuracy trade).
+"""Numerical stability at the extremes (the speed/accuracy trade's edges).
 
 `stable` must stay finite, inside the domain, and keep its counts in every case; `paper` must be
 finite or raise SimulationDiverged, never return NaN silently.

@@ -12,7 +12,7 @@ from taichi_snow.snow import SORT_EVERY, Snow
 
 from taichi_snow.bench.trade import sample as run_snapshots  # noqa: E402  (warm steps, n snapshots, every)
 
-MODELS = ["particles", "grid"]     # the six scenarios hold on both air models (issue 10, item 5)
+MODELS = ["particles", "grid"]     # the six scenarios hold on both air models
 
 
 def on(scene, model):

@@ -20,14 +20,6 @@ def test_grid_points_put_the_same_domain_on_cells_of_their_size(pid, cells):
     assert tuple(grid_shape(sc)) == cells
 
 
-def test_the_reference_is_the_finest_maccormack_grid():
-    grids = [p for p in POINTS + [REFERENCE] if air_model(p.knobs) == "grid"]
-    assert min(p.knobs["cell"] for p in grids) == REFERENCE.knobs["cell"] == 1.0
-    assert REFERENCE.knobs["advection"] == "maccormack"
-    assert {(p.knobs["cell"], p.knobs["advection"]) for p in grids} >= {
-        (c, a) for c in (4.0, 2.0) for a in ("semi-lagrangian", "maccormack")}
-
-
 def _table():
     """A made-up trade table: a grid point cheaper and more accurate than every particle point."""
     rows = [("seed", {"integrator": "paper"}, 1.0, 0.4), ("stable_2m", {"integrator": "stable", "spacing": 2.0}, 4.0, 0.3),

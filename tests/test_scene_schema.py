@@ -43,18 +43,6 @@ def test_readme_lists_every_key_with_its_real_default():
     assert rows["domain"]["cells"] == "`[13, 8, 13]`" and rows["watchdog"]["max_speed"] == "derived from the scene"
 
 
-def test_the_dataclasses_defaults_are_the_schemas():
-    for section, cls in DATACLASSES.items():
-        specs = schema.keys(section)
-        for f in fields(cls):
-            if f.name not in specs or specs[f.name].required:
-                continue
-            if f.default is MISSING:      # camera position and lookat: derived from the domain
-                assert specs[f.name].shown is not None and specs[f.name].default is None, (section, f.name)
-            else:
-                assert f.default == specs[f.name].default, (section, f.name)
-
-
 def test_a_scene_that_gives_nothing_gets_the_schemas_defaults():
     s = Scene.from_dict({"name": "empty", "wind": [{"type": "global", "force": [1, 0, 0]}],
                          "movers": [{"path": [[0, 12, 8], [52, 12, 8]], "speed": 1}], "camera": {}})

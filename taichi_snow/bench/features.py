@@ -37,7 +37,7 @@ VARIANTS = [
 VARIANTS += [("grid air (base on a grid)", {"air": {"model": "grid"}}),
              ("everything on a grid", {**VARIANTS[-1][1], "air": {"model": "grid", "kinematic_viscosity": 0.01}})]
 # The snow cover (cover/): its share of the step, with and without erosion, at the seed's size and at 1M
-# flakes on the grid air (issue 11's target: at most 10 % of the step)
+# flakes on the grid air (the target: at most 10 % of the step)
 COVER = {"cell": 1.0, "accelerate": 60.0}
 EROSION = {**COVER, "erosion": {"threshold": 5.0}}
 WINDY = [{"type": "global", "velocity": [-4, 0, 0], "relax": 1.0, "fraction": 0.2}]
@@ -48,7 +48,7 @@ VARIANTS += [("+ cover", {"cover": COVER}),
              ("1M flakes on a grid, global wind, cover with erosion", {"air": {"model": "grid"},
                                                                       "snow": {"count": 1_000_000},
                                                                       "wind": WINDY, "cover": EROSION})]
-# A building as a mesh against the same block as a box (issue 12's target: within 1.2x), on both
+# A building as a mesh against the same block as a box (the target: within 1.2x), on both
 # air models; the mesh is the box's own triangles (trimesh), written when the run starts
 BLOCK = {"min": [24, 0, 16], "max": [28, 20, 36]}
 BLOCK_OBJ = str(Path(tempfile.gettempdir()) / "taichi_snow_bench_block.obj")

@@ -1,4 +1,4 @@
-"""`python -m taichi_snow.bench.solvers`: the pressure solvers side by side (issue 10, item 1).
+"""`python -m taichi_snow.bench.solvers`: the pressure solvers side by side.
 
 The same Poisson problem for each (the projection of a Fluid: a 4 m/s wind along x plus unit
 noise on every face, a building-like solid block inside, periodic x and z, walls top and bottom,

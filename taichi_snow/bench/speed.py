@@ -23,7 +23,7 @@ from .timing import machine, time_steps, write_outputs
 # where the neighbour loops' branches are predictable; once it has left the lattice they are not,
 # and the loops run up to 1.5x slower. A user's run lives in that later state.
 WARM_STEPS = 240
-# The grid rows (issue 10, item 8): name, snow cells (the grid is one cell per snow cell: air.cell is
+# The grid rows: name, snow cells (the grid is one cell per snow cell: air.cell is
 # the spacing), flakes, the target in steps/s on the 2-core CPU (None: reported only).
 GRID_SIZES = [("grid 13x8x13 + 1000 (seed-sized)", (13, 8, 13), 1000, 2000.0),
               ("grid 64x16x64 + 1M", (64, 16, 64), 1_000_000, 30.0),
@@ -51,7 +51,7 @@ def grid_sized(cells, snow, advection="semi-lagrangian"):
     return sized(cells, snow).replace(**{"air.model": "grid", "air.advection": advection})
 
 
-# The snow cover's share of the step (issue 11, item 9: at most 10 %): the building scene with its wind,
+# The snow cover's share of the step (the target: at most 10 %): the building scene with its wind,
 # without and with a cover with erosion, timed round-robin in one run, at the seed's size (particle air)
 # and at 1M flakes on the grid air
 COVER = {"cell": 1.0, "accelerate": 60.0, "erosion": {"threshold": 5.0}}
@@ -357,7 +357,7 @@ def markdown(out):
 
 
 def grid_markdown(out):
-    """The grid rows: the targets of issue 10 item 8, hit or missed, and the phases that cost."""
+    """The grid rows: their targets, hit or missed, and the phases that cost."""
     L = ["", "## Grid air (`air.model: grid`, one cell per snow cell, semi-Lagrangian)", "",
          f"Machine: {out['grid_machine']}. Timed after {out['grid_warm_steps']} steps of warm-up, the median of "
          f"5 repeats of {13 * SORT_EVERY} steps (seed-sized) or 3 of {BIG_STEPS} (the rest). The phases "

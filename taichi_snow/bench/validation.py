@@ -27,6 +27,7 @@ import numpy as np
 import taichi as ti
 
 from ..data import ghia
+from ..scene.schema import ADVECTIONS
 from .timing import machine, write_outputs
 
 LID = 1.0                # lid speed, m/s
@@ -313,7 +314,7 @@ def cube(n_per_h, advection="semi-lagrangian", slip="no-slip", t_max=None, say=N
 
 
 # -- the bench --------------------------------------------------------------------------------------
-SCHEMES = ("semi-lagrangian", "maccormack")
+SCHEMES = ADVECTIONS
 SL, MC = SCHEMES
 # in the order they run: the cheapest answer to each question first
 QUICK = {"cavity": [(100, 32, SL), (1000, 32, MC), (100, 32, MC), (1000, 64, MC)], "cube": [(4, SL), (4, MC)]}

@@ -6,6 +6,7 @@
 - solids.py: what the simulation needs of them: a signed distance grid of the meshes at the
   snow's collision resolution, the terrain's height grid, and the questions the lattice, the
   grid air and the cover ask (is a point solid? how high is each column's top surface?);
+- surfaces.py: the terrain's and the meshes' top surfaces as height grids and meshes (for the cover and export);
 - field.py: the same distance and heights as Taichi fields, and the flakes' collision with them.
 
 Validation (scene/validate.py) calls these checks, so a bad file is a one-line SceneError that

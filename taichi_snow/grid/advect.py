@@ -10,14 +10,15 @@ Viscosity: u += nu dt lap u, explicit, stable for dt <= min(h)^2 / (6 nu) (3D).
 """
 import taichi as ti
 
-SCHEMES = ("semi-lagrangian", "maccormack")
+from ..scene.schema import ADVECTIONS
+
 
 
 @ti.data_oriented
 class Advection:
     def __init__(self, fluid, scheme, viscosity, serial):
-        if scheme not in SCHEMES:
-            raise ValueError(f"advection must be one of {SCHEMES}, not {scheme!r}")
+        if scheme not in ADVECTIONS:
+            raise ValueError(f"advection must be one of {ADVECTIONS}, not {scheme!r}")
         self.f = fluid
         self.scheme = scheme
         self.nu = float(viscosity)

@@ -17,7 +17,7 @@ import numpy as np
 
 import taichi as ti
 
-from .. import runtime
+from .. import limits, runtime
 from .advect import Advection
 from .mac import Mac, wrap_index
 from .pressure import Pressure
@@ -29,8 +29,7 @@ FACE_NS = 60.0     # ~ns per face of the advection, for runtime.serial
 
 def grid_shape(scene) -> tuple:
     """(nx, ny, nz): max(1, round(size_a / cell)) with cell = air.cell or domain.spacing."""
-    cell = scene.air.cell or scene.domain.spacing
-    return tuple(max(1, int(round(float(s) / cell))) for s in scene.domain.size)
+    return limits.grid_shape(scene.domain.size, scene.air.cell or scene.domain.spacing)
 
 
 @ti.data_oriented

@@ -1,4 +1,4 @@
-"""The seed's two weight functions (MODEL.md eqs 2.1 and 2.3)."""
+"""The seed's two weight functions (docs/model.md, eqs 2.1 and 2.3)."""
 import taichi as ti
 
 

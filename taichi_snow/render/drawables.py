@@ -4,7 +4,7 @@ mover spheres. The canvas ray-casts these; GGUI turns them into meshes, lines an
 import numpy as np
 import taichi as ti
 
-from .. import runtime
+from .. import limits, runtime
 from ..particles import lattice
 from ..runtime import fill
 
@@ -145,10 +145,9 @@ def air_particles(sim):
 
 
 def grid_cell_sizes(scene):
-    """The grid's cell sides (hx, hy, hz), metres (GRID.md: n_a = max(1, round(size_a / cell)))."""
+    """The grid's cell sides (hx, hy, hz), metres (n_a = max(1, round(size_a / cell)), as grid/fluid.py's grid_shape)."""
     size = np.asarray(scene.domain.size, float)
-    cell = float(scene.air.cell or scene.domain.spacing)
-    return size / np.maximum(1, np.round(size / cell))
+    return size / np.asarray(limits.grid_shape(size, scene.air.cell or scene.domain.spacing), float)
 
 
 def grid_paths(sim):
@@ -195,7 +194,7 @@ def mover_spheres(sim):
 class MoverSpheres:
     """The mover spheres of a Simulation as fields (made in the caller's runtime.arena), with their
     centres placed from the air every frame by `place()`. On a grid, one sphere per mover: the solid
-    sphere the grid sees (radius max(radius, half the least cell side), GRID.md) at its path point
+    sphere the grid sees (radius max(radius, half the least cell side), as grid/grid_air.py makes it) at its path point
     at the Simulation's time."""
 
     def __init__(self, sim, dtype=float):

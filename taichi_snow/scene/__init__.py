@@ -8,10 +8,12 @@ dotted key (``snow.spawn.min``, ``wind[1].force``) and the reason, on one line.
 Units: lengths in metres, times in seconds, accelerations in m/s^2. The domain is the box
 [0, cells * spacing] on each axis; y is up. A key set to ``null`` counts as omitted.
 
-The package: ``schema`` declares every key once (type, default, bounds, meaning), ``reader``
-reads YAML with the line of every key, ``validate`` checks a mapping against the schema and the
-domain, ``model`` holds the dataclasses, ``json_schema`` makes the JSON Schema editors check scene
-files with (``taichi-snow schema``).
+The package: ``schema.py`` declares every key once (type, default, bounds, meaning),
+``reader.py`` reads YAML with the line of every key, ``validate.py`` checks a mapping against the
+schema and the domain, ``solid_files.py`` checks its mesh and heightmap files, ``model.py`` holds
+the dataclasses, ``errors.py`` the one error, ``tables.py`` writes the key tables of the scenes'
+README, and ``json_schema.py`` makes the JSON Schema that editors check scene files with
+(``taichi-snow schema``).
 """
 from .errors import SceneError
 from .model import (AirCfg, BuildingCfg, Box, CameraCfg, DomainCfg, Gust, MoverCfg, Scene, SnowCfg, Sphere,

@@ -33,10 +33,16 @@ def model_class(name: str):
     return getattr(importlib.import_module(module), cls)
 
 
-def build(scene, layout, cfg, wind, solids=None):
-    """The air of `scene` (after runtime.ensure, inside the Simulation's arena). A particle scene
-    whose lattice holds no air particle gets the still air."""
+def resolve(scene, layout) -> str:
+    """The model that runs `scene`: its `air.model`, except that a particle scene whose lattice holds
+    no air particle gets the still air."""
     name = scene.air.model
     if name == "particles" and len(layout.air_pos) == 0:
         name = "none"
-    return model_class(name).build(scene, layout, cfg, wind, solids)
+    return name
+
+
+def build(scene, layout, cfg, wind, solids=None):
+    """The air of `scene` (after runtime.ensure, inside the Simulation's arena), by the model's
+    classmethod `build`; its step flags came from the model's classmethod `configure` (config.py)."""
+    return model_class(resolve(scene, layout)).build(scene, layout, cfg, wind, solids)

@@ -29,7 +29,9 @@ For the step:
   - `substeps(dt, stable) -> int`: the least substeps this air needs for a step of dt;
     `max_speed()`: its fastest speed now, m/s.
 For the readouts:
-  - `snapshot() -> dict`, `stats() -> dict`, `fields() -> dict` (the checkpoint's fields);
+  - `snapshot() -> dict`, `stats(snap) -> dict`, `fields() -> dict` (the checkpoint's fields);
+    `readout()`: one line for the window's panel; `wind_field()`: the wind on cells for the
+    renderers' arrows, or None (`has_wind_field` says which without computing it);
   - `particles()`: the air's particles `(pos, vel, count, moving)` (the watchdog scans them, the renderers draw them), or None;
     `watched_faces()`: a tuple of face fields, or (); `describe(index)`: a failing face's name;
   - `wave_alpha()`: the live repulsion strength for the speed bound (the particle air's), or None;
@@ -62,6 +64,7 @@ class AirModel:
     uniform = False        # sample's sw is the same for every flake and its `wind` is the air's velocity
     disperses = False      # displace() moves flakes
     sort_cell = None
+    has_wind_field = False  # wind_field() gives the wind on cells
     sums = None            # the snow's reaction sums (couple)
     speed_now = 0.0        # the fastest speed at the last substeps() call, m/s
 
@@ -116,6 +119,14 @@ class AirModel:
 
     def particles(self):
         return None
+
+    def wind_field(self):
+        """{"grid_vel", "grid_solid"}: the wind on cells, for the renderers' arrows (has_wind_field), or None."""
+        return None
+
+    def readout(self) -> str:
+        """One line for the window's panel."""
+        return f"air: {self.name}"
 
     def watched_faces(self):
         return ()

@@ -13,6 +13,13 @@ class StillAir(AirModel):
     name = "none"
 
     @classmethod
+    def configure(cls, scene, layout, on_cpu):
+        """No air: no wind, movers, solids of the air or reaction."""
+        from ..config import StepConfig, common
+        return StepConfig(moves_air=False, has_movers=False, viscous=False, collides=False, reacts=False,
+                          **common(scene, on_cpu))
+
+    @classmethod
     def build(cls, scene, layout, cfg, wind, solids=None):
         return cls(scene, cfg)
 

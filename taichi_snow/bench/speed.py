@@ -115,7 +115,7 @@ class BruteForce:
             acc = ti.Vector([0.0, 0.0, 0.0])
             for j in range(a.count):
                 if j != i:
-                    d = a.grid.min_image(a.pos[j] - a.pos[i])
+                    d = a.bins.min_image(a.pos[j] - a.pos[i])
                     r = d.norm()
                     if r <= a.re:
                         acc += -a.alpha[None] * d * w1(r, a.re)

@@ -57,6 +57,15 @@ class GridAir(AirModel):
     """The grid air of one scene, an implementation of the air interface (air/base.py)."""
     name = "grid"
     uniform = True            # a flake reads the wind itself, at the lattice's mean density
+    has_wind_field = True
+
+    @classmethod
+    def configure(cls, scene, layout, on_cpu):
+        """No air particles: the wind, buildings, movers and reaction act on the grid."""
+        from ..config import StepConfig, common
+        return StepConfig(moves_air=True, has_movers=bool(scene.movers), viscous=scene.air.kinematic_viscosity > 0,
+                          collides=bool(scene.buildings) or bool(scene.movers),
+                          reacts=scene.snow.reaction > 0 and scene.snow.count > 0, **common(scene, on_cpu))
 
     @classmethod
     def build(cls, scene, layout, cfg, wind, solids=None):
@@ -364,6 +373,15 @@ class GridAir(AirModel):
                 "divergence_max": float(div_max),          # 1/s, after the last projection
                 "divergence_rms": float(div_rms),
                 "pressure_iterations": float(self.iterations_mean())}   # mean per solve
+
+    def wind_field(self):
+        return {"grid_vel": self.cell_velocity(), "grid_solid": self.solid_mask()}
+
+    def readout(self) -> str:
+        """Its cells, the last projection's divergence and iterations."""
+        nx, ny, nz = self.shape
+        div_max, _ = self.divergence()
+        return f"air: grid {nx} x {ny} x {nz}  max |div u| {div_max:.1e} /s  {self.iterations_mean():.1f} it/solve"
 
     def watched_faces(self):
         return tuple(self.fluid.u)

@@ -33,6 +33,15 @@ class ParticleAir(AirModel):
     force_atomic = False      # tests: run the GPU's atomic repulsion sums on the CPU
 
     @classmethod
+    def configure(cls, scene, layout, on_cpu):
+        from ..config import StepConfig, common
+        solid = np.isin(layout.air_kind, (BUILDING, MOVER, WALL))
+        return StepConfig(moves_air=True, has_movers=bool(scene.movers), viscous=scene.air.viscosity > 0,
+                          collides=bool(np.any(solid)),
+                          reacts=scene.snow.reaction > 0 and scene.snow.count > 0 and layout.n_free > 0,
+                          **common(scene, on_cpu))
+
+    @classmethod
     def build(cls, scene, layout, cfg, wind, solids=None):
         return cls(scene, layout, wind, cfg)
 
@@ -309,6 +318,10 @@ class ParticleAir(AirModel):
 
     def fields(self) -> dict:
         return {"air.pos": self.pos, "air.vel": self.vel, "air.force": self.force, "air.alpha": self.alpha}
+
+    def readout(self) -> str:
+        c = self.layout.counts()
+        return f"air: free {c['free']} fixed {c['fixed']} building {c['building']} mover {c['mover']}"
 
     def particles(self):
         return (self.pos, self.vel, self.count, self.n_free)

@@ -37,10 +37,7 @@ def default_slice_height(scene) -> float:
 def grid_wind(sim):
     """The grid's {"grid_vel", "grid_solid"} of a Simulation (the keys of its snapshot), or None when
     its air is not a grid. Read from the grid air itself: no copy of the snow, as snapshot() makes."""
-    g = getattr(sim, "grid", None)
-    if g is None:
-        return None
-    return {"grid_vel": g.cell_velocity(), "grid_solid": g.solid_mask()}
+    return sim.air.wind_field()
 
 
 def stride(shape) -> int:

@@ -235,7 +235,7 @@ class DemoState:
         now = self.scene.air.model
         rows = [("text", f"air model: {now}" + ("  (panel)" if self.air_model is not None else ""))]
         rows += [("button", f"air: {m}", lambda m=m: self.set_air(m)) for m in AIR_MODELS if m != now]
-        if now == "grid":
+        if self.sim.air.has_wind_field:
             rows += [("checkbox", "grid wind", "show_wind"),
                      ("slider", "slice height (m)", "float", self.slice_height(), 0.0,
                       float(self.scene.domain.size[1]), self.set_slice_height)]
@@ -254,12 +254,8 @@ class DemoState:
         rows = [("text", f"scene: {self.scene.name}  (1-9 switch)"),
                 ("text", f"fps {fps:5.1f}   sim {self.sim_ms:6.2f} ms/step   render {render_ms:6.2f} ms"),
                 ("text", self.clock.describe())]
-        if air is not None:
-            c = sim.layout.counts()
-            rows.append(("text", f"air: free {c['free']} fixed {c['fixed']} building {c['building']} "
-                                 f"mover {c['mover']}"))
-        elif self.scene.air.model == "grid":
-            rows.append(("text", self._grid_line()))
+        if sim.air.particles() is not None or sim.air.has_wind_field:
+            rows.append(("text", sim.air.readout()))
         rows += [("text", f"snow: {sim.snow.count}"),
                 ("text", f"respawned: ground {ground}  collision {coll}   t = {sim.t:.1f} s")]
         if getattr(sim, "cover", None) is not None:
@@ -312,16 +308,6 @@ class DemoState:
         from .cover_shape import depth_readout
         mean, top = depth_readout(self.sim.cover)
         return f"cover: mean {100 * mean:.1f} cm  max {100 * top:.1f} cm"
-
-    def _grid_line(self) -> str:
-        """The grid's readout line: its cells, the last projection's divergence and iterations (read
-        from the grid air itself: stats() would copy the snow every frame)."""
-        g = getattr(self.sim, "grid", None)
-        if g is None:
-            return "air: grid"
-        nx, ny, nz = g.shape
-        div_max, _ = g.divergence()
-        return f"air: grid {nx} x {ny} x {nz}  max |div u| {div_max:.1e} /s  {g.iterations_mean():.1f} it/solve"
 
 
 class Demo:

@@ -138,11 +138,12 @@ def check_flags(args):
 
 # -- commands ----------------------------------------------------------------------------------
 def _summary(scene) -> str:
-    from .particles import lattice
-    lay = lattice.build(scene)
+    from . import layout
+    lay = layout.build(scene)
     c = lay.counts()
     d = scene.domain
-    feats = lattice.features(scene, lay)
+    from . import config
+    feats = config.features(scene, lay)
     size = " x ".join(f"{s:g}" for s in d.size)
     return "\n".join([
         f"scene: {scene.name}  ({scene.source})",

@@ -3,7 +3,7 @@
 Every choice that compiles code in or out of the step (`ti.static`) reads this one frozen
 object: which integrator, which optional physics, which axes wrap, and how the per-chunk sums
 are made. The air model decides its own flags (its `configure`, registered in air/__init__.py);
-`Simulation.features` is only a report of it (particles/lattice.features).
+`features` reports it (Simulation.features, `taichi-snow check`).
 """
 from dataclasses import dataclass
 
@@ -36,5 +36,26 @@ def common(scene, on_cpu: bool) -> dict:
                 periodic=tuple(bool(p) for p in periodic_axes(scene)), atomic=not on_cpu, chunks=CHUNKS)
 
 
+def features(scene, layout, cfg=None) -> list:
+    """What a scene uses; everything else is compiled out and not allocated. The air model names
+    itself first (its `feature_tags`)."""
+    model = air_models.spec(air_models.resolve(scene, layout))
+    cfg = cfg or model.configure(scene, layout, True)
+    f = list(model.feature_tags(scene))
+    if cfg.moves_air:
+        f += ["viscosity"] if cfg.viscous else []
+        f += [name for name, on in (("global_wind", any(w.type == "global" for w in scene.wind)),
+                                    ("local_wind", any(w.type == "local" for w in scene.wind)),
+                                    ("gusts", any(w.gust is not None for w in scene.wind)),
+                                    ("wind_velocity", any(w.velocity is not None for w in scene.wind)),
+                                    ("reaction", cfg.reacts), ("buildings", bool(scene.buildings)),
+                                    ("meshes", scene.has_meshes), ("terrain", scene.terrain is not None),
+                                    ("movers", bool(scene.movers)), ("walls", scene.domain.sides == "walls"),
+                                    ("collision", cfg.collides)) if on]
+    if scene.cover is not None:
+        f.append("cover")
+    return f
+
+
 def build(scene, layout, on_cpu: bool = True) -> StepConfig:
-    return air_models.model_class(air_models.resolve(scene, layout)).configure(scene, layout, on_cpu)
+    return air_models.spec(air_models.resolve(scene, layout)).configure(scene, layout, on_cpu)

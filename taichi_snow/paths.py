@@ -1,6 +1,6 @@
 """The movers' paths: polylines followed at a set speed, looping or stopping at the end.
 
-`Paths.path_at` (a ti.func) gives a mover's point and velocity at a time; `path_point` is its
+`Paths.path_at` (a ti.func) gives a mover's point and velocity at a time; layout.path_point is its
 NumPy twin. Both airs move their movers with it: the particle air's mover particles
 (particles/movers.py) and the grid air's solid spheres (grid/grid_air.py).
 """
@@ -64,23 +64,3 @@ class Paths:
                 acc += L
         return p, v
 
-
-def path_point(points, speed, loop, t):
-    """Position and velocity along a polyline at time t (NumPy twin of the movers kernel)."""
-    seg = np.diff(points, axis=0)
-    seg_len = np.linalg.norm(seg, axis=1)
-    total = seg_len.sum()
-    s = speed * t
-    moving = True
-    if loop:
-        s = s % total if total > 0 else 0.0
-    elif s >= total:
-        s, moving = total, False
-    acc = 0.0
-    for k in range(len(seg)):
-        if s <= acc + seg_len[k] or k == len(seg) - 1:
-            u = 0.0 if seg_len[k] == 0 else min(max((s - acc) / seg_len[k], 0.0), 1.0)
-            vel = seg[k] / seg_len[k] * speed if (moving and seg_len[k] > 0) else np.zeros(3)
-            return points[k] + u * seg[k], vel
-        acc += seg_len[k]
-    return points[-1].copy(), np.zeros(3)

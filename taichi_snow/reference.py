@@ -8,8 +8,7 @@ import numpy as np
 from scipy.spatial import cKDTree
 
 from .domain import min_image, periodic_axes
-from .particles.lattice import BUILDING, FREE, MOVER, WALL
-from .paths import path_point
+from .layout import BUILDING, FREE, MOVER, WALL, path_point
 from .physics import GRAVITY, scene_drag
 
 

@@ -12,8 +12,8 @@ import taichi as ti
 from . import air as air_models, config, runtime
 from .cover.budget import plan_for as cover_budget
 from .limits import MAX_SUBSTEPS
-from .particles import lattice
-from .particles.lattice import PUBLIC_KIND
+from . import layout as layouts
+from .layout import PUBLIC_KIND
 from .runtime import fill
 from .presets import resolve
 from .snow import SORT_EVERY, Snow
@@ -73,7 +73,7 @@ class Simulation:
         if scene.has_meshes or scene.terrain is not None:
             from .geometry.solids import Solids
             self.solids = Solids.build(scene)
-        self.layout = lattice.build(scene, self.solids)
+        self.layout = layouts.build(scene, self.solids)
         self.config = config.build(scene, self.layout, on_cpu=runtime.on_cpu())
         cfg = self.config
         self.periodic = cfg.periodic
@@ -81,7 +81,7 @@ class Simulation:
         self.dt = float(scene.time.dt)
         self.substeps = int(scene.time.substeps)
         size = scene.domain.size
-        self.features = lattice.features(scene, self.layout)     # a report; the step reads config
+        self.features = config.features(scene, self.layout, cfg)   # a report; the step reads config
         with runtime.arena() as self._arena:   # one SNode tree, freed by close()
             self.solid_field = None
             if self.solids is not None:

@@ -48,9 +48,10 @@ class SimulationDiverged(RuntimeError):
 def speed_scales(scene, strength: float = 1.0, alpha=None, b=None) -> dict:
     """The speeds a scene sets, in m/s: each wind's velocity (or force x relax, with its gust,
     times `strength`), each mover's speed, the snow's fall speed (g / (b sigma); with no drag,
-    free fall from the top), and the air's wave speed, omega x spacing with omega^2 = alpha x
-    NEIGHBOURS (the repulsion's spring). alpha and b: live values, else the scene's."""
-    from .physics import GRAVITY, NEIGHBOURS, scene_drag, scene_sigma
+    free fall from the top), and the air model's own (its package's speed_scales: the particle
+    air's waves). alpha and b: live values, else the scene's."""
+    from . import air as air_models
+    from .physics import GRAVITY, scene_drag, scene_sigma
     out = {}
     for k, w in enumerate(scene.wind):
         v = w.velocity if w.velocity is not None else np.asarray(w.force) * w.relax
@@ -61,9 +62,7 @@ def speed_scales(scene, strength: float = 1.0, alpha=None, b=None) -> dict:
     b = scene_drag(scene) if b is None else float(b)
     height = float(scene.domain.size[1])
     out["fall"] = GRAVITY / (b * scene_sigma(scene)) if b > 0 else math.sqrt(2.0 * GRAVITY * height)
-    if scene.air.model == "particles":
-        alpha = scene.air.repulsion if alpha is None else float(alpha)
-        out["air waves"] = math.sqrt(max(alpha, 0.0) * NEIGHBOURS) * float(scene.domain.spacing)
+    out.update(air_models.spec(scene.air.model).speed_scales(scene, alpha))
     return out
 
 

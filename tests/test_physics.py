@@ -5,7 +5,7 @@ import pytest
 from taichi_snow import Scene, Simulation, metrics
 from taichi_snow.bins import Bins
 from taichi_snow.particles.particle_air import ParticleAir
-from taichi_snow.paths import path_point
+from taichi_snow.layout import path_point
 from taichi_snow.physics import GRAVITY, scene_drag, scene_sigma
 from taichi_snow.snow import SORT_EVERY, Snow
 

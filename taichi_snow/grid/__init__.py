@@ -10,3 +10,23 @@ of the air interface (air/base.py).
 - coupling.py: the snow's reaction onto the faces (the transposed interpolation);
 - turbulence.py: the Smagorinsky eddy diffusivity and the flakes' random walk in it.
 """
+
+# The model's Taichi-free side, read by the registry (air/__init__.py) before anything is built.
+IMPLEMENTATION = "taichi_snow.grid.grid_air:GridAir"
+LATTICE = False
+
+
+def configure(scene, layout, on_cpu):
+    """No air particles: the wind, buildings, movers and reaction act on the grid."""
+    from ..config import StepConfig, common
+    return StepConfig(moves_air=True, has_movers=bool(scene.movers), viscous=scene.air.kinematic_viscosity > 0,
+                      collides=bool(scene.buildings) or bool(scene.movers),
+                      reacts=scene.snow.reaction > 0 and scene.snow.count > 0, **common(scene, on_cpu))
+
+
+def feature_tags(scene) -> list:
+    return ["grid_air", f"advection_{scene.air.advection}"]
+
+
+def speed_scales(scene, alpha=None) -> dict:
+    return {}

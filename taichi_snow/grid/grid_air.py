@@ -23,7 +23,8 @@ from ..physics import scene_sigma
 from ..rng import uniform3
 from ..bins import min_image
 from ..domain import min_image as min_image_np
-from ..paths import Paths, path_point
+from ..layout import path_point
+from ..paths import Paths
 from ..runtime import fill
 from ..step import Phase
 from .coupling import Coupling
@@ -58,14 +59,6 @@ class GridAir(AirModel):
     name = "grid"
     uniform = True            # a flake reads the wind itself, at the lattice's mean density
     has_wind_field = True
-
-    @classmethod
-    def configure(cls, scene, layout, on_cpu):
-        """No air particles: the wind, buildings, movers and reaction act on the grid."""
-        from ..config import StepConfig, common
-        return StepConfig(moves_air=True, has_movers=bool(scene.movers), viscous=scene.air.kinematic_viscosity > 0,
-                          collides=bool(scene.buildings) or bool(scene.movers),
-                          reacts=scene.snow.reaction > 0 and scene.snow.count > 0, **common(scene, on_cpu))
 
     @classmethod
     def build(cls, scene, layout, cfg, wind, solids=None):

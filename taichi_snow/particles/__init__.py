@@ -2,8 +2,37 @@
 
 - particle_air.py: ParticleAir, the free particles, the repulsion (2.6-2.10), the flakes' drag
   and reaction over snow-air pairs (2.11, 2.13) and the near-surface wind for the cover;
-- lattice.py: the initial layout of every particle, in NumPy (free, layers, walls, buildings,
-  movers) and the flakes' first positions;
 - movers.py: the mover particles, placed on their paths (paths.py) every substep;
 - weights.py: the two weight functions w1 (2.1) and w2 (2.3).
 """
+
+# The model's Taichi-free side, read by the registry (air/__init__.py) before anything is built.
+import math
+
+IMPLEMENTATION = "taichi_snow.particles.particle_air:ParticleAir"
+LATTICE = True          # its air particles start on the lattice (layout.py)
+
+
+def configure(scene, layout, on_cpu):
+    """The step's flags (config.StepConfig) of a scene on the particle air."""
+    import numpy as np
+
+    from ..config import StepConfig, common
+    from ..layout import BUILDING, MOVER, WALL
+    solid = np.isin(layout.air_kind, (BUILDING, MOVER, WALL))
+    return StepConfig(moves_air=True, has_movers=bool(scene.movers), viscous=scene.air.viscosity > 0,
+                      collides=bool(np.any(solid)),
+                      reacts=scene.snow.reaction > 0 and scene.snow.count > 0 and layout.n_free > 0,
+                      **common(scene, on_cpu))
+
+
+def feature_tags(scene) -> list:
+    return ["air"]
+
+
+def speed_scales(scene, alpha=None) -> dict:
+    """The air's wave speed, omega x spacing with omega^2 = alpha x NEIGHBOURS (the repulsion's spring;
+    alpha: the live repulsion, else the scene's)."""
+    from ..physics import NEIGHBOURS
+    alpha = scene.air.repulsion if alpha is None else float(alpha)
+    return {"air waves": math.sqrt(max(alpha, 0.0) * NEIGHBOURS) * float(scene.domain.spacing)}

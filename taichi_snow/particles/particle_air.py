@@ -16,7 +16,7 @@ from ..chunk_sums import ChunkSums
 from ..physics import NEIGHBOURS, still_air_sigma
 from ..runtime import fill
 from ..step import Phase
-from .lattice import BUILDING, FREE, MOVER, PUBLIC_KIND, WALL
+from ..layout import BUILDING, FREE, MOVER, WALL
 from .movers import Movers
 from .weights import w1, w2
 
@@ -31,15 +31,6 @@ KINDS = ("free air", "fixed air", "building", "mover", "wall", "building")   # b
 class ParticleAir(AirModel):
     name = "particles"
     force_atomic = False      # tests: run the GPU's atomic repulsion sums on the CPU
-
-    @classmethod
-    def configure(cls, scene, layout, on_cpu):
-        from ..config import StepConfig, common
-        solid = np.isin(layout.air_kind, (BUILDING, MOVER, WALL))
-        return StepConfig(moves_air=True, has_movers=bool(scene.movers), viscous=scene.air.viscosity > 0,
-                          collides=bool(np.any(solid)),
-                          reacts=scene.snow.reaction > 0 and scene.snow.count > 0 and layout.n_free > 0,
-                          **common(scene, on_cpu))
 
     @classmethod
     def build(cls, scene, layout, cfg, wind, solids=None):

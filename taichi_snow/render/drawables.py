@@ -5,7 +5,7 @@ import numpy as np
 import taichi as ti
 
 from .. import limits, runtime
-from ..particles import lattice
+from ..layout import BUILDING, FREE, LAYER, MOVER, SOLID, WALL
 from ..runtime import fill
 
 AIR_RADIUS = 0.1            # an air particle is drawn as a ball of this many lattice spacings
@@ -133,9 +133,9 @@ def air_ranges(layout, show_buildings):
     red; fixed air purple, with the building's particles among it only while the boxes are hidden.
     Mover particles are drawn as the mover spheres instead."""
     kind = layout.air_kind
-    n_free = int(np.searchsorted(kind, lattice.FREE, side="right")) if len(kind) else 0
-    first_building = n_free + int(np.count_nonzero((kind == lattice.LAYER) | (kind == lattice.WALL)))
-    first_mover = first_building + int(np.count_nonzero((kind == lattice.BUILDING) | (kind == lattice.SOLID)))
+    n_free = int(np.searchsorted(kind, FREE, side="right")) if len(kind) else 0
+    first_building = n_free + int(np.count_nonzero((kind == LAYER) | (kind == WALL)))
+    first_mover = first_building + int(np.count_nonzero((kind == BUILDING) | (kind == SOLID)))
     return (0, n_free), (n_free, first_building if show_buildings else first_mover)
 
 
@@ -164,14 +164,14 @@ def mover_spheres(sim):
 
     At most MAX_PARTICLE_SPHERES mover particles: one sphere of radius reach x spacing each. More
     (movers with a radius): one sphere per mover at its path point, radius mover.radius + reach x
-    spacing, taken from the particle with zero offset (lattice.sphere_offsets always holds the centre),
+    spacing, taken from the particle with zero offset (layout.sphere_offsets always holds the centre),
     so periodic wrap needs no care; failing that, from the first particle minus its offset (wrapped).
     """
     if air_particles(sim) is None or not sim.scene.movers:
         return [], [], []
     kind = sim.layout.air_kind
     reach = float(sim.scene.snow.reach * sim.scene.domain.spacing)
-    movers = np.flatnonzero(kind == lattice.MOVER)
+    movers = np.flatnonzero(kind == MOVER)
     if len(movers) == 0:
         return [], [], []
     if len(movers) <= MAX_PARTICLE_SPHERES:

@@ -1,4 +1,5 @@
-"""The initial layout of every particle, built with NumPy from a Scene (no Taichi needed).
+"""The initial layout of every particle, built with NumPy from a Scene (no Taichi needed): the air
+lattice, for an air model that uses one (the particle air's package says LATTICE = True), and the flakes.
 
 Air particles sit on the seed's lattice at (i + 1/2) * spacing, so a periodic axis holds
 `cells` evenly spaced particles. They are ordered by kind: free air first, then the fixed
@@ -8,8 +9,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..domain import periodic_axes, wrap
-from ..paths import path_point
+from .domain import periodic_axes, wrap
 
 FREE, LAYER, BUILDING, MOVER, WALL, SOLID = 0, 1, 2, 3, 4, 5   # SOLID: a mesh building's (geometry/)
 CLEARANCE = 0.25   # spacings: lattice air this close to a building or a mover particle is dropped
@@ -68,8 +68,31 @@ def sphere_offsets(radius, spacing):
 
 
 
+
+def path_point(points, speed, loop, t):
+    """Position and velocity along a polyline at time t (NumPy twin of the movers kernel)."""
+    seg = np.diff(points, axis=0)
+    seg_len = np.linalg.norm(seg, axis=1)
+    total = seg_len.sum()
+    s = speed * t
+    moving = True
+    if loop:
+        s = s % total if total > 0 else 0.0
+    elif s >= total:
+        s, moving = total, False
+    acc = 0.0
+    for k in range(len(seg)):
+        if s <= acc + seg_len[k] or k == len(seg) - 1:
+            u = 0.0 if seg_len[k] == 0 else min(max((s - acc) / seg_len[k], 0.0), 1.0)
+            vel = seg[k] / seg_len[k] * speed if (moving and seg_len[k] > 0) else np.zeros(3)
+            return points[k] + u * seg[k], vel
+        acc += seg_len[k]
+    return points[-1].copy(), np.zeros(3)
+
 def build(scene, solids=None) -> Layout:
     """The particles of a scene; `solids` (geometry/solids.py) for its mesh buildings and terrain."""
+    from . import air as air_models
+    lattice = air_models.spec(scene.air.model).LATTICE     # whether its air model lives on the lattice
     d = scene.domain
     size, s = d.size.astype(np.float64), float(d.spacing)
     per = periodic_axes(scene)
@@ -77,7 +100,7 @@ def build(scene, solids=None) -> Layout:
 
     pos = np.zeros((0, 3))
     kind = np.zeros(0, np.int32)
-    if scene.air.model == "particles":
+    if lattice:
         idx = np.stack(np.meshgrid(*[np.arange(c) for c in d.cells], indexing="ij"), -1).reshape(-1, 3)
         pos = (idx + 0.5) * s
         kind = np.full(len(pos), FREE, np.int32)
@@ -103,7 +126,7 @@ def build(scene, solids=None) -> Layout:
 
     mover_id = np.full(len(pos), -1, np.int32)
     mover_off = np.zeros((len(pos), 3))
-    if scene.air.model == "particles" and scene.movers:
+    if lattice and scene.movers:
         mp, mo, mi = [], [], []
         for m_index, m in enumerate(scene.movers):
             off = sphere_offsets(m.radius, s)
@@ -178,37 +201,3 @@ def initial_snow(scene, rng, solids=None) -> np.ndarray:
         pts[bad] = lo + rng.random((int(bad.sum()), 3)) * (hi - lo)
     return pts
 
-
-def features(scene, layout) -> list:
-    """What a scene uses; everything else is compiled out and not allocated."""
-    grid = scene.air.model == "grid"
-    if not grid and (scene.air.model == "none" or len(layout.air_pos) == 0):
-        return ["conventional_jitter"] + (["cover"] if scene.cover is not None else [])
-    f = ["grid_air", f"advection_{scene.air.advection}"] if grid else ["air"]
-    if (scene.air.kinematic_viscosity if grid else scene.air.viscosity) > 0:
-        f.append("viscosity")
-    if any(w.type == "global" for w in scene.wind):
-        f.append("global_wind")
-    if any(w.type == "local" for w in scene.wind):
-        f.append("local_wind")
-    if any(w.gust is not None for w in scene.wind):
-        f.append("gusts")
-    if any(w.velocity is not None for w in scene.wind):
-        f.append("wind_velocity")
-    if scene.snow.reaction > 0 and scene.snow.count > 0 and (grid or layout.n_free > 0):
-        f.append("reaction")
-    if scene.buildings:
-        f.append("buildings")
-    if scene.has_meshes:
-        f.append("meshes")
-    if scene.terrain is not None:
-        f.append("terrain")
-    if scene.movers:
-        f.append("movers")
-    if scene.domain.sides == "walls":
-        f.append("walls")
-    if np.any(np.isin(layout.air_kind, (BUILDING, MOVER, WALL))) or (grid and (scene.buildings or scene.movers)):
-        f.append("collision")
-    if scene.cover is not None:
-        f.append("cover")
-    return f

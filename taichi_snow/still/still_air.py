@@ -5,19 +5,12 @@ import taichi as ti
 
 from ..physics import scene_sigma
 from ..rng import uniform3
-from .base import AirModel, in_boxes
+from ..air.base import AirModel, in_boxes
 
 
 @ti.data_oriented
 class StillAir(AirModel):
     name = "none"
-
-    @classmethod
-    def configure(cls, scene, layout, on_cpu):
-        """No air: no wind, movers, solids of the air or reaction."""
-        from ..config import StepConfig, common
-        return StepConfig(moves_air=False, has_movers=False, viscous=False, collides=False, reacts=False,
-                          **common(scene, on_cpu))
 
     @classmethod
     def build(cls, scene, layout, cfg, wind, solids=None):

@@ -1,15 +1,25 @@
-"""The package's layers, read from the source with ast: no import cycles among taichi_snow's modules,
-and the physics (everything below the command line, the benches and the rendering) never imports
-those layers. Every import counts, also those inside functions: a lazy import is still a dependency."""
+"""The package's layers, read from the source with ast, bottom to top:
+
+  base     Taichi-free: the scene files and their schema, the constants and formulas, the limits, the
+           air models' registry and their Taichi-free sides, the layout, the step's flags, the
+           geometry files, the NumPy reference and metrics (BASE below);
+  physics  the kernels: the air models, the snow, the cover, the step, the Simulation (the rest);
+  render   the canvas, GGUI and the window (render/);
+  app      the command line, the benches and the exports (APP below).
+
+A module imports only modules of its own layer or lower ones, a base module imports no Taichi, and
+there are no import cycles. Every import counts, also those inside functions: a lazy import is
+still a dependency. This module is where the layers are declared; README.md states the order."""
 import ast
 
 from conftest import ROOT
 
 PACKAGE = "taichi_snow"
-# The layers above the physics: nothing outside them may import them.
-UPPER = ("cli", "__main__", "app", "bench", "render",
-         "canvas", "ggui_view", "camera", "export",      # these four: rendering, until it moves into render/
-         "export_usd")                                   # the USD stage: the renderers' palette, the scene's camera
+BASE = ("", "scene", "physics", "limits", "domain", "backends", "data", "presets", "layout", "config", "air",
+        "particles", "grid", "still", "cover", "cover.budget", "cover.maps", "geometry", "geometry.mesh",
+        "geometry.solids", "geometry.surfaces", "geometry.terrain", "metrics", "reference")
+APP = ("cli", "__main__", "bench", "export", "export_usd")
+ORDER = ("base", "physics", "render", "app")
 
 
 def modules(root):
@@ -90,24 +100,50 @@ def cycles(g):
     return out
 
 
-def is_upper(module):
-    rest = module.split(".")[1:]
-    return bool(rest) and rest[0] in UPPER
+def layer(module) -> str:
+    rest = module[len(PACKAGE) + 1:] if module != PACKAGE else ""
+    if rest in BASE or any(rest.startswith(b + ".") for b in ("scene", "data")):
+        return "base"
+    top = rest.split(".")[0]
+    if top == "render":
+        return "render"
+    if top in APP:
+        return "app"
+    return "physics"
 
 
 def layer_breaks(g):
-    """(physics module, upper module it imports) pairs."""
-    return sorted((m, t) for m, ts in g.items() if not is_upper(m) for t in ts if is_upper(t))
+    """(module, a module of a higher layer that it imports) pairs."""
+    return sorted((m, t) for m, ts in g.items() for t in ts if ORDER.index(layer(t)) > ORDER.index(layer(m)))
+
+
+def imports_taichi(path) -> bool:
+    for n in ast.walk(ast.parse(path.read_text())):
+        names = [a.name for a in n.names] if isinstance(n, ast.Import) else \
+            [n.module or ""] if isinstance(n, ast.ImportFrom) and n.level == 0 else []
+        if any(x.split(".")[0] == "taichi" for x in names):
+            return True
+    return False
 
 
 def test_no_import_cycles():
     assert cycles(graph(ROOT)) == []
 
 
-def test_physics_never_imports_the_cli_the_benches_or_the_rendering():
+def test_each_layer_imports_only_its_own_and_lower_layers():
     g = graph(ROOT)
     assert {"taichi_snow.simulation", "taichi_snow.presets", "taichi_snow.cli"} <= set(g)
+    assert {layer(m) for m in g} == set(ORDER)
     assert layer_breaks(g) == []
+
+
+def test_the_base_layer_imports_no_taichi_and_every_name_in_it_is_a_module():
+    mods = modules(ROOT)
+    base = [m for m in mods if layer(m) == "base"]
+    for name in BASE:     # a stale name (a module that moved) would silently widen a layer
+        assert (f"{PACKAGE}.{name}" if name else PACKAGE) in mods, name
+    assert [m for m in base if imports_taichi(mods[m])] == []
+    assert {"taichi_snow.simulation", "taichi_snow.snow", "taichi_snow.grid.grid_air"}.isdisjoint(base)
 
 
 def test_presets_hold_no_taichi_and_no_simulation():
@@ -127,7 +163,8 @@ def _package(tmp_path, files):
 
 def test_the_checks_catch_a_cycle_and_a_layer_break(tmp_path):
     """The checker itself: the cycle simulation -> presets -> bench.trade -> simulation that the
-    package once had (with a lazy import), and a physics module importing the renderer."""
+    package once had (with a lazy import), a physics module importing the renderer, and a base
+    module importing the physics lazily."""
     g = _package(tmp_path, {
         "__init__.py": "",
         "simulation.py": "def f():\n    from .presets import apply\n",
@@ -138,12 +175,15 @@ def test_the_checks_catch_a_cycle_and_a_layer_break(tmp_path):
         "snow.py": "from taichi_snow.render.canvas import draw\n",
         "render/__init__.py": "from .canvas import draw\n",
         "render/canvas.py": "from ..snow import x\n",
+        "config.py": "def f():\n    from .snow import y\n",
     })
     assert g["taichi_snow.bench.trade"] == {"taichi_snow.simulation", "taichi_snow.metrics"}
     assert g["taichi_snow.snow"] == {"taichi_snow.render.canvas", "taichi_snow.render"}
     assert cycles(g) == [["taichi_snow.bench.trade", "taichi_snow.presets", "taichi_snow.simulation"],
                          ["taichi_snow.render", "taichi_snow.render.canvas", "taichi_snow.snow"]]
-    assert layer_breaks(g) == [("taichi_snow.presets", "taichi_snow.bench"),
+    assert layer_breaks(g) == [("taichi_snow.config", "taichi_snow.snow"),
+                               ("taichi_snow.presets", "taichi_snow.bench"),
                                ("taichi_snow.presets", "taichi_snow.bench.trade"),
                                ("taichi_snow.snow", "taichi_snow.render"),
                                ("taichi_snow.snow", "taichi_snow.render.canvas")]
+    assert layer("taichi_snow.presets") == "base" and layer("taichi_snow.bench.trade") == "app"

@@ -53,7 +53,7 @@ EDGE_SLOPE = math.tan(math.radians(70.0))   # a drop steeper than this between c
 ROOF_EPS = 1e-3        # m: a column is a roof where its base stands this much above its ground
 UPWARD = 0.2           # a mesh surface whose normal's y passes this faces up: snow lands on it
 COLUMN_NS = 20         # per column and pass, for choosing serial loops
-NEIGHBOURS = ((1, 0), (-1, 0), (0, 1), (0, -1))
+SIDE_COLUMNS = ((1, 0), (-1, 0), (0, 1), (0, -1))   # the four columns a column shares a side with
 
 
 def column_surfaces(solids, shape, cell):
@@ -287,7 +287,7 @@ class Cover:
                 depth = ti.cast(have, float) * self.dq
                 want = ti.Vector([0, 0, 0, 0])
                 for d in ti.static(range(4)):
-                    di, dk = ti.static(NEIGHBOURS[d])
+                    di, dk = ti.static(SIDE_COLUMNS[d])
                     n, ok = self.neighbour(c, di, dk)
                     dist = ti.static(self.cell[0] if di else self.cell[1])
                     drop = h - self.surface(n)
@@ -309,7 +309,7 @@ class Cover:
                 if slide:
                     net = 0
                     for d in ti.static(range(4)):
-                        di, dk = ti.static(NEIGHBOURS[d])
+                        di, dk = ti.static(SIDE_COLUMNS[d])
                         n, ok = self.neighbour(c, di, dk)
                         net -= self.flow[c, d]
                         if ok:

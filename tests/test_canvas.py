@@ -340,14 +340,14 @@ def windy(img):
 
 
 def test_wind_slice_arrows_follow_the_cells():
-    from taichi_snow.render import wind
+    from taichi_snow.render import wind_arrows
     scene = load("building")
     grid = block_grid(scene)
     size = scene.domain.size
     h = size / np.array([13, 8, 13])
-    assert wind.default_slice_height(scene) == pytest.approx(10.0)       # half the block's 20 m
-    assert wind.default_slice_height(load("calm")) == pytest.approx(0.25 * load("calm").domain.size[1])
-    ws = wind.wind_slice(grid, size, 10.0)
+    assert wind_arrows.default_slice_height(scene) == pytest.approx(10.0)       # half the block's 20 m
+    assert wind_arrows.default_slice_height(load("calm")) == pytest.approx(0.25 * load("calm").domain.size[1])
+    ws = wind_arrows.wind_slice(grid, size, 10.0)
     assert ws["layer"] == 2 and ws["y"] == pytest.approx(2.5 * h[1]) and ws["stride"] == 1
     solid = grid["grid_solid"][:, 2]
     assert 0 < solid.sum() and ws["arrows"] == solid.size - solid.sum()   # one arrow per fluid cell
@@ -361,7 +361,7 @@ def test_wind_slice_arrows_follow_the_cells():
     d = shafts[:, 1] - shafts[:, 0]
     assert np.all(d[:, 0] < 0) and np.allclose(d[:, 1:], 0.0)             # all point along the wind, -x
     length = np.linalg.norm(d, axis=1)
-    assert length.max() == pytest.approx(wind.ARROW_CELLS * h.min())      # the fastest: ~ a cell
+    assert length.max() == pytest.approx(wind_arrows.ARROW_CELLS * h.min())      # the fastest: ~ a cell
     speed = np.linalg.norm(grid["grid_vel"][i, 2, k], axis=1)
     assert np.allclose(length / length.max(), speed / speed.max())        # lengths go as the speed
     assert np.allclose(ws["level"][:-4:3], speed / speed.max()) and np.all(ws["level"][-4:] == -1)
@@ -370,23 +370,23 @@ def test_wind_slice_arrows_follow_the_cells():
         assert np.allclose(b[:, 0], shafts[:, 1])                         # its barbs back along +x
         assert np.all(b[:, 1, 0] > shafts[:, 1, 0])
     assert np.allclose(barbs[0][:, 1, 2] - shafts[:, 1, 2], -(barbs[1][:, 1, 2] - shafts[:, 1, 2]))
-    assert wind.wind_slice(grid, size, -5.0)["layer"] == 0 and wind.wind_slice(grid, size, 1e9)["layer"] == 7
+    assert wind_arrows.wind_slice(grid, size, -5.0)["layer"] == 0 and wind_arrows.wind_slice(grid, size, 1e9)["layer"] == 7
     grid["grid_vel"][0, 2, 0] = np.nan                                     # a blown-up cell: no arrow,
-    assert wind.wind_slice(grid, size, 10.0)["arrows"] == ws["arrows"] - 1   # the rest as before
+    assert wind_arrows.wind_slice(grid, size, 10.0)["arrows"] == ws["arrows"] - 1   # the rest as before
     still = {"grid_vel": np.zeros((4, 2, 4, 3)), "grid_solid": np.zeros((4, 2, 4), bool)}
-    assert wind.wind_slice(still, size, 1.0)["arrows"] == 0                # no wind: the outline only
+    assert wind_arrows.wind_slice(still, size, 1.0)["arrows"] == 0                # no wind: the outline only
 
 
 def test_wind_slice_fine_grid_is_block_averaged():
-    from taichi_snow.render import wind
+    from taichi_snow.render import wind_arrows
     rng = np.random.default_rng(3)
     shape = (100, 4, 60)
     vel = rng.normal(size=shape + (3,))
     solid = rng.random(shape) < 0.3
     solid[:3, 1, :3] = True                                               # a block wholly solid
-    ws = wind.wind_slice({"grid_vel": vel, "grid_solid": solid}, (100.0, 4.0, 60.0), 1.2)
+    ws = wind_arrows.wind_slice({"grid_vel": vel, "grid_solid": solid}, (100.0, 4.0, 60.0), 1.2)
     s = ws["stride"]
-    assert s == 3 and ws["layer"] == 1 and len(ws["segments"]) <= wind.capacity(shape)
+    assert s == 3 and ws["layer"] == 1 and len(ws["segments"]) <= wind_arrows.capacity(shape)
     assert ws["arrows"] == 34 * 20 - 1                                    # ceil(100/3) x 60/3, less one
     shafts = ws["segments"][:-4:3]
     mid = 0.5 * (shafts[:, 0] + shafts[:, 1])

@@ -1,4 +1,5 @@
-"""The default integrator on a plausible scene that the seed's explicit step cannot run (a closed box, snow spawned near the centre, a strong reaction, nothing else set)."""
+"""The default integrator on a plausible scene that the seed's explicit step cannot run (a closed box,
+snow spawned near the centre, a strong reaction, nothing else set)."""
 import pytest
 
 from taichi_snow import Scene, Simulation

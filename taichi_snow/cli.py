@@ -134,6 +134,29 @@ def check_flags(args):
         from .render import VIDEO_EXTS
         if Path(args.video).suffix.lower() not in VIDEO_EXTS:
             raise FlagError("--video", f"{args.video}: must end in {' or '.join(VIDEO_EXTS)}")
+    _check_extras(args)
+
+
+# Optional dependencies (pyproject.toml's extras) that only some flags need: (flag, module, extra).
+EXTRAS = {"usd": ("--format usd", "pxr"), "video": ("--video FILE.mp4", "imageio_ffmpeg"),
+          "plot": ("--cover-plot/--plot", "matplotlib")}
+
+
+def _need_extra(extra):
+    """FlagError naming the pip command when the extra's module is not installed."""
+    import importlib.util
+    flag, module = EXTRAS[extra]
+    if importlib.util.find_spec(module) is None:
+        raise FlagError(flag, f"needs the extra: pip install 'taichi-snow[{extra}]'")
+
+
+def _check_extras(args):
+    if getattr(args, "export", None) and getattr(args, "format", None) == "usd":
+        _need_extra("usd")
+    if getattr(args, "video", None) and Path(args.video).suffix.lower() == ".mp4":
+        _need_extra("video")
+    if getattr(args, "cover_plot", None) or getattr(args, "plot", None):
+        _need_extra("plot")
 
 
 # -- commands ----------------------------------------------------------------------------------

@@ -21,7 +21,7 @@ import taichi as ti
 from taichi_snow import runtime
 
 ROOT = pathlib.Path(__file__).resolve().parents[1]
-SCENES = ROOT / "taichi_snow" / "scenes"
+SCENES = ROOT / "scenes"
 
 # Taichi keeps at most 100 MB of cached kernels by default and, past that, drops the least recently
 # used quarter at every process exit: the suite's kernels (its child processes' too, which inherit

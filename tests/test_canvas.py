@@ -20,7 +20,7 @@ OUT = pathlib.Path(tempfile.gettempdir())
 
 
 def load(name):
-    return Scene.load(ROOT / "taichi_snow" / "scenes" / f"{name}.yaml")
+    return Scene.load(ROOT / "scenes" / f"{name}.yaml")
 
 
 def stepped(name, steps):

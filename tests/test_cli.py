@@ -30,19 +30,19 @@ def errors(r):
 
 @pytest.mark.parametrize("name", ["calm", "global_wind", "local_wind", "building", "mover", "sealed"])
 def test_check_every_scene(name):
-    r = cli("check", f"taichi_snow/scenes/{name}.yaml")
+    r = cli("check", f"scenes/{name}.yaml")
     assert r.returncode == 0, r.stderr
     assert "air particles:" in r.stdout and "snow particles: 1000" in r.stdout and "52 x 32 x 52 m" in r.stdout
 
 
 def test_check_summary_counts_building():
-    r = cli("check", "taichi_snow/scenes/building.yaml")
+    r = cli("check", "scenes/building.yaml")
     assert "building 25" in r.stdout and "buildings" in r.stdout
 
 
 def test_simulate_json_is_one_object_with_the_contract_keys(tmp_path):
     out = tmp_path / "state.npz"
-    r = cli("simulate", "taichi_snow/scenes/building.yaml", "--steps", 30, "--json", "--out", out)
+    r = cli("simulate", "scenes/building.yaml", "--steps", 30, "--json", "--out", out)
     assert r.returncode == 0, r.stderr
     stats = json.loads(r.stdout)          # exactly one JSON object, nothing else on stdout
     assert KEYS <= set(stats)
@@ -85,7 +85,7 @@ def test_quality_preset_applies_the_measured_point():
     scene's own integrator does not leak into a preset."""
     from taichi_snow import Scene
     from taichi_snow.presets import BY_ID, PRESETS, resolve
-    base = Scene.load(ROOT / "taichi_snow" / "scenes" / "building.yaml")
+    base = Scene.load(ROOT / "scenes" / "building.yaml")
     acc = resolve(base.replace(quality="accurate"))
     assert BY_ID[PRESETS["accurate"]].label == "grid, 2 m, MacCormack" and acc.quality is None
     assert acc.air.model == "grid" and acc.air.cell == 2.0 and acc.air.advection == "maccormack"
@@ -190,7 +190,7 @@ def test_vulkan_backend_runs_the_gpu_code_paths_and_agrees_with_the_cpu():
     statistics after 8 s of the building scene agree with the CPU backend's."""
     runs = {}
     for arch in ("cpu", "vulkan"):
-        r = cli("simulate", "taichi_snow/scenes/building.yaml", "--steps", 192, "--arch", arch, "--json")
+        r = cli("simulate", "scenes/building.yaml", "--steps", 192, "--arch", arch, "--json")
         assert r.returncode == 0, r.stderr[-3000:]
         runs[arch] = json.loads(r.stdout)
     if runs["vulkan"]["arch"] != "vulkan":

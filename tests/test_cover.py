@@ -13,7 +13,7 @@ from taichi_snow.simulation import Simulation
 KEEP_TAICHI = True     # module-scoped fixtures hold Simulations: no fresh runtime per test (conftest)
 pytestmark = pytest.mark.xdist_group("cover")   # ... and one worker builds them, once (--dist loadgroup)
 
-SCENES = pathlib.Path(__file__).resolve().parents[1] / "taichi_snow" / "scenes"
+SCENES = pathlib.Path(__file__).resolve().parents[1] / "scenes"
 SIZE = 52.0
 ROOF = {"min": [8, 0, 8], "max": [20, 12, 20]}          # a block standing on the ground
 CANOPY = {"min": [30, 6, 28], "max": [46, 8, 44]}       # raised: the ground under it is sheltered

@@ -17,7 +17,7 @@ from taichi_snow import Scene, SceneError, Simulation
 from taichi_snow.physics import GRAVITY, scene_sigma
 from taichi_snow.watchdog import SPEED_FLOOR, SimulationDiverged, speed_bound
 
-SCENES = Path(__file__).resolve().parents[1] / "taichi_snow" / "scenes"
+SCENES = Path(__file__).resolve().parents[1] / "scenes"
 BASE = {
     "name": "extreme", "seed": 5,
     "snow": {"count": 300},

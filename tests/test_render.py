@@ -84,7 +84,7 @@ def test_ggui_headless_draws_what_the_canvas_draws():
     from taichi_snow.render.ggui import HeadlessGGUI
     r = HeadlessGGUI(640, 360)
     try:
-        scene = Scene.load(ROOT / "taichi_snow" / "scenes" / "building.yaml")
+        scene = Scene.load(ROOT / "scenes" / "building.yaml")
         sim = Simulation(scene)
         sim.step(24)
         cam = Camera.for_scene(scene)
@@ -98,7 +98,7 @@ def test_ggui_headless_draws_what_the_canvas_draws():
         assert np.abs(sky - palette.SKY_FLAT).max() < 0.03
         sim.close()
 
-        scene = Scene.load(ROOT / "taichi_snow" / "scenes" / "mover.yaml")
+        scene = Scene.load(ROOT / "scenes" / "mover.yaml")
         sim = Simulation(scene)
         sim.step(12)
         cam = Camera.for_scene(scene)
@@ -130,7 +130,7 @@ def test_ggui_draws_the_grid_wind_where_the_canvas_does():
     from taichi_snow.render.canvas import CanvasRenderer
     from taichi_snow.render.ggui import GGUIDrawer, HeadlessGGUI
     from test_canvas import block_grid, windy
-    scene = Scene.load(ROOT / "taichi_snow" / "scenes" / "building.yaml")
+    scene = Scene.load(ROOT / "scenes" / "building.yaml")
     grid = block_grid(scene)
     cam = Camera.for_scene(scene)
     r = HeadlessGGUI(640, 360)
@@ -210,7 +210,7 @@ def test_window_runs_and_saves_a_screenshot(xvfb, tmp_path):
     require_vulkan()
     shot = tmp_path / "window.png"
     env = dict(os.environ, DISPLAY=xvfb)
-    r = cli("run", "taichi_snow/scenes/building.yaml", "--max-frames", 30, "--screenshot", shot, "--size", "640x360", env=env)
+    r = cli("run", "scenes/building.yaml", "--max-frames", 30, "--screenshot", shot, "--size", "640x360", env=env)
     assert r.returncode == 0, r.stderr[-2000:]
     img = imageio.imread(shot)
     assert not_blank(img) and white_pixels(img) > 50
@@ -219,7 +219,7 @@ def test_window_runs_and_saves_a_screenshot(xvfb, tmp_path):
 def test_no_display_takes_the_headless_path(tmp_path):
     shot = tmp_path / "headless.png"
     env = {k: v for k, v in os.environ.items() if k not in ("DISPLAY", "WAYLAND_DISPLAY")}
-    r = cli("run", "taichi_snow/scenes/calm.yaml", "--max-frames", 12, "--screenshot", shot, "--size", "320x180", env=env)
+    r = cli("run", "scenes/calm.yaml", "--max-frames", 12, "--screenshot", shot, "--size", "320x180", env=env)
     assert r.returncode == 0, r.stderr[-2000:]
     assert "no display" in r.stderr and str(shot) in r.stdout
     assert not_blank(imageio.imread(shot))
@@ -231,7 +231,7 @@ def test_video_has_n_frames(tmp_path, renderer, ext):
     if renderer == "ggui":
         require_vulkan()
     video, png = tmp_path / f"v.{ext}", tmp_path / "last.png"
-    r = cli("render", "taichi_snow/scenes/mover.yaml", "--frames", 12, "--every", 3, "--video", video, "--out", png,
+    r = cli("render", "scenes/mover.yaml", "--frames", 12, "--every", 3, "--video", video, "--out", png,
             "--renderer", renderer, "--size", "160x96")
     assert r.returncode == 0, r.stderr[-2000:]
     frames = imageio.mimread(video) if ext == "gif" else mp4_frames(video)
@@ -242,7 +242,7 @@ def test_video_has_n_frames(tmp_path, renderer, ext):
 
 def test_export_ply_and_npz(tmp_path):
     for fmt in ("ply", "npz"):
-        r = cli("simulate", "taichi_snow/scenes/mover.yaml", "--steps", 6, "--export", tmp_path / fmt, "--format", fmt,
+        r = cli("simulate", "scenes/mover.yaml", "--steps", 6, "--export", tmp_path / fmt, "--format", fmt,
                 "--every", 3, "--json")
         assert r.returncode == 0, r.stderr[-2000:]
     plys = sorted(os.listdir(tmp_path / "ply"))

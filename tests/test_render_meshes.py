@@ -20,7 +20,7 @@ pytestmark = pytest.mark.xdist_group("meshes")   # ... and one worker builds the
 
 SIZE = 32.0
 RIDGE_Z, HIGH, LOW = 18.0, 3.0, 1.0      # the ridge's crest line, its height at x < 10 and x > 22
-HOUSE = ROOT / "taichi_snow" / "scenes" / "village" / "house_low.obj"   # 10 x 7 m, walls 3.5 m, 22 degrees
+HOUSE = ROOT / "scenes" / "village" / "house_low.obj"   # 10 x 7 m, walls 3.5 m, 22 degrees
 HOUSE_AT = (16.0, 0.0, 8.0)              # its front wall (facing -z) at z = 4.5, its ridge at y = 4.91
 BEHIND_HIGH = {"min": [0.5, 0, 24], "max": [3.5, 2.5, 27]}
 BEHIND_LOW = {"min": [28.5, 0, 24], "max": [31.5, 2.5, 27]}
@@ -172,7 +172,7 @@ def test_cover_lies_on_the_terrain_and_the_roof(world):
 
 def test_scene_without_meshes_compiles_none_of_it():
     """Shapes.of is None for a scene with boxes only, so the canvas compiles the path of before."""
-    sc = Scene.load(ROOT / "taichi_snow" / "scenes" / "building.yaml")
+    sc = Scene.load(ROOT / "scenes" / "building.yaml")
     assert Shapes.of(type("S", (), {"scene": sc})()) is None
 
 

@@ -273,7 +273,7 @@ def test_box_and_sphere_contains():
     assert Sphere([0, 0, 0], 1.0).contains([0.6, 0.6, 0.0]) and not Sphere([0, 0, 0], 1.0).contains([1, 1, 0])
 
 
-SCENES = sorted((Path(__file__).resolve().parents[1] / "taichi_snow" / "scenes").glob("*.yaml"))
+SCENES = sorted((Path(__file__).resolve().parents[1] / "scenes").glob("*.yaml"))
 
 
 @pytest.mark.parametrize("path", SCENES, ids=[p.name for p in SCENES])

@@ -11,7 +11,7 @@ import yaml
 from taichi_snow.scene import (AirCfg, CameraCfg, DomainCfg, MoverCfg, Scene, SceneError, SnowCfg, TimeCfg,
                                WatchdogCfg, WindCfg, schema, tables)
 
-README = Path(__file__).resolve().parents[1] / "taichi_snow" / "scenes" / "README.md"
+README = Path(__file__).resolve().parents[1] / "scenes" / "README.md"
 DATACLASSES = {"time": TimeCfg, "domain": DomainCfg, "air": AirCfg, "snow": SnowCfg, "wind": WindCfg,
                "movers": MoverCfg, "camera": CameraCfg, "watchdog": WatchdogCfg, "": Scene}
 

@@ -1,4 +1,4 @@
-"""Make the village scene's geometry (taichi_snow/scenes/village/): three house meshes with pitched
+"""Make the village scene's geometry (scenes/village/): three house meshes with pitched
 roofs (OBJ, closed convex solids built with trimesh) and a heightmap of gentle hills (16-bit PNG).
 
     python tools/make_village.py          # rewrites the committed files (deterministic)
@@ -9,7 +9,7 @@ import imageio.v3 as iio
 import numpy as np
 import trimesh
 
-OUT = Path(__file__).resolve().parents[1] / "taichi_snow" / "scenes" / "village"
+OUT = Path(__file__).resolve().parents[1] / "scenes" / "village"
 # name: (width along x, depth along z, wall height, roof pitch in degrees); the ridge runs along x
 HOUSES = {"house_steep": (8.0, 6.0, 4.0, 50.0), "house_low": (10.0, 7.0, 3.5, 22.0), "barn": (12.0, 8.0, 5.0, 35.0)}
 HEIGHTMAP = 64          # pixels along each side

@@ -1,6 +1,7 @@
-"""Files shipped inside the package: the scenes (taichi_snow/scenes/) and the measured trade table
-(taichi_snow/data/trade.json), found with importlib.resources so that they work from a wheel or any
-install, not only from the source tree.
+"""Files shipped inside the package: the scenes (the package taichi_snow.scenes, which is the
+repository's top-level scenes/ folder: pyproject.toml's package-dir) and the measured trade table
+(taichi_snow/data/trade.json), found with importlib.resources so that they work from a wheel, an
+editable install or any other, not only from the source tree.
 
 The package must be installed as files on disk (pip's normal install), since scenes are handed to
 Scene.load and to the window by path.
@@ -15,13 +16,27 @@ def _root():
     return resources.files("taichi_snow")
 
 
+def _scenes():
+    """The shipped scenes' folder, as a resources Traversable (a Path for a regular install).
+
+    Code run from a source checkout (``python -m pytest`` or ``python -m taichi_snow`` at the
+    repository's root puts the tree's taichi_snow/ first on sys.path) takes the checkout's own
+    scenes/ beside it: the package taichi_snow.scenes is mapped to that folder only by an install,
+    so the tree's taichi_snow/ has no subpackage of that name (and an install of another checkout
+    or a wheel would give another copy's scenes)."""
+    tree = Path(__file__).resolve().parents[2]
+    if (tree / "pyproject.toml").is_file() and (tree / "scenes" / "__init__.py").is_file():
+        return tree / "scenes"
+    return resources.files("taichi_snow.scenes")
+
+
 def scenes_dir() -> Path:
-    return Path(str(_root().joinpath("scenes")))
+    return Path(str(_scenes()))
 
 
 def scene_names() -> list:
     """The shipped scenes' names, sorted."""
-    return sorted(p.name[:-5] for p in _root().joinpath("scenes").iterdir() if p.name.endswith(".yaml"))
+    return sorted(p.name[:-5] for p in _scenes().iterdir() if p.name.endswith(".yaml"))
 
 
 def scene_path(name: str) -> Path:

@@ -1,6 +1,6 @@
 """Scene files: YAML text -> validated dataclasses (no Taichi needed here).
 
-``Scene.load(path)`` parses a scene file (format in ``taichi_snow/scenes/README.md``),
+``Scene.load(path)`` parses a scene file (format in ``scenes/README.md``),
 ``Scene.from_dict(data)`` validates an already-parsed mapping, ``Scene.to_dict()`` gives one
 back. Every problem is reported as a ``SceneError`` that names the file, the 1-based line, the
 dotted key (``snow.spawn.min``, ``wind[1].force``) and the reason, on one line.

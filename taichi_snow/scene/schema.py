@@ -1,7 +1,7 @@
 """The scene schema, declared once: every key's type, default, bounds and meaning.
 
 The dataclasses (model.py) take their defaults from here, the validator (validate.py) its types,
-bounds and defaults, and the key tables of ``taichi_snow/scenes/README.md`` are made from it
+bounds and defaults, and the key tables of ``scenes/README.md`` are made from it
 (tables.py: ``python -m taichi_snow.scene.tables --write``).
 """
 from __future__ import annotations

@@ -1,4 +1,4 @@
-"""The key tables of ``taichi_snow/scenes/README.md``, made from the schema.
+"""The key tables of ``scenes/README.md``, made from the schema.
 
     python -m taichi_snow.scene.tables --markdown   # print every section's table
     python -m taichi_snow.scene.tables --write      # put them in the README, between its
@@ -81,13 +81,14 @@ def fill_readme(text: str) -> str:
 
 
 def readme_path() -> Path:
-    return Path(__file__).resolve().parents[1] / "scenes" / "README.md"
+    from .. import data
+    return data.scenes_dir() / "README.md"
 
 
 def main(argv=None) -> int:
     p = argparse.ArgumentParser(prog="python -m taichi_snow.scene.tables", description=__doc__.splitlines()[0])
     p.add_argument("--markdown", action="store_true", help="print every section's key table")
-    p.add_argument("--write", action="store_true", help="rewrite the tables in taichi_snow/scenes/README.md")
+    p.add_argument("--write", action="store_true", help="rewrite the tables in scenes/README.md")
     args = p.parse_args(argv)
     if args.write:
         path = readme_path()

@@ -14,6 +14,7 @@ pay it.
 """
 import os
 import pathlib
+import sys
 
 import pytest
 import taichi as ti
@@ -29,7 +30,44 @@ SCENES = ROOT / "scenes"
 os.environ.setdefault("TI_OFFLINE_CACHE_MAX_SIZE_OF_FILES", str(1 << 30))
 
 
+# A run killed while it held Taichi's offline-cache lock (<cache>/ticache.lock, made while the cache's
+# metadata is read or written) leaves it behind, and from then on every process warns "Lock ... failed"
+# and compiles everything from scratch, caching nothing. No process holds it for long: one older than
+# this is stale.
+STALE_LOCK_S = 300
+
+
+def taichi_cache_dir() -> pathlib.Path:
+    """Where ti.init keeps the offline cache: TI_OFFLINE_CACHE_FILE_PATH, else Taichi's default
+    (~/.cache/taichi/ticache); runtime.ensure passes no path of its own."""
+    path = os.environ.get("TI_OFFLINE_CACHE_FILE_PATH")
+    if path:
+        return pathlib.Path(path).expanduser()
+    from taichi.lang import impl
+    return pathlib.Path(impl.default_cfg().offline_cache_file_path)
+
+
+def remove_stale_locks(cache_dir, older_than_s=STALE_LOCK_S, now=None) -> list:
+    """Remove the *.lock files in `cache_dir` and its subfolders (a backend's own cache) last
+    modified more than `older_than_s` ago; returns the paths removed."""
+    import time
+    now = time.time() if now is None else now
+    cache_dir = pathlib.Path(cache_dir)
+    removed = []
+    for lock in [*cache_dir.glob("*.lock"), *cache_dir.glob("*/*.lock")]:
+        try:
+            if now - lock.stat().st_mtime > older_than_s:
+                lock.unlink()
+                removed.append(lock)
+        except FileNotFoundError:       # another process released or removed it meanwhile
+            pass
+    return removed
+
+
 def pytest_configure(config):
+    if not hasattr(config, "workerinput"):      # once a session, in the controller, before any ti.init
+        for lock in remove_stale_locks(taichi_cache_dir()):
+            print(f"conftest: removed a stale Taichi offline-cache lock, {lock}", file=sys.stderr)
     runtime.ensure("cpu", "f32")
 
 

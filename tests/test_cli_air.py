@@ -1,8 +1,7 @@
 """`--air particles|grid|none`: the CLI's override of `air.model` on check, simulate, run and render.
 
 The override is applied to the file's mapping before it is validated, so the grid keys the scene does
-not set take their defaults and the grid's size is checked with the file's lines. Running a grid
-simulation needs the grid air (taichi_snow.grid.air); those tests are skipped until it imports.
+not set take their defaults and the grid's size is checked with the file's lines.
 """
 import json
 import re
@@ -17,18 +16,6 @@ from taichi_snow.scene import AIR_MODELS, Scene
 from conftest import ROOT
 from test_cli import cli as run_cli, errors
 from test_cli_commands import SEED_SCENES
-
-
-def _grid_air_imports():
-    try:
-        from taichi_snow.grid.air import GridAir   # noqa: F401
-    except ImportError:
-        return False
-    return True
-
-
-needs_grid = pytest.mark.skipif(not _grid_air_imports(), reason="the grid air (taichi_snow.grid.air.GridAir) "
-                                "does not import yet, so a grid simulation cannot run")
 
 
 def one_line(capsys):
@@ -161,7 +148,6 @@ ON_GRID = ["mover", "sealed"]
 
 
 @pytest.mark.slow     # four simulations, each compiling its grid kernels: ~2 min
-@needs_grid
 def test_shipped_scenes_simulate_on_the_grid(tmp_path):
     still = tmp_path / "still.yaml"
     still.write_text(STILL, encoding="utf-8")
@@ -192,7 +178,6 @@ def test_shipped_scenes_simulate_on_the_grid(tmp_path):
                         r"[0-9.]+ pressure iterations per solve", line), line
 
 
-@needs_grid
 def test_a_grid_run_of_the_building_renders_headless(tmp_path):
     out = tmp_path / "building_grid.png"
     r = run_cli("render", "building", "--air", "grid", "--frames", 6, "--renderer", "canvas", "--size", "160x90",
@@ -236,8 +221,6 @@ def _trade(with_grid=True):
     return {"reference": "reference", "points": pts}
 
 
-@pytest.mark.skipif(not hasattr(__import__("taichi_snow.presets").presets, "air_model"),
-                    reason="presets.py's grid points (LEAD) have not landed")
 def test_a_budget_on_a_grid_scene_picks_among_the_grids_points(monkeypatch, capsys):
     from taichi_snow import presets
     from taichi_snow.bench import timing

@@ -4,11 +4,10 @@ and its trade table as package data, not in the source tree; an editable install
 
 Two tests (about half a minute and a few seconds): the wheel is built from a copy of the tree, so the
 build leaves nothing behind in the clone. The new venv sees the packages of the environment that runs
-the tests (taichi is not downloaded again; this pip installs into it): a .pth file in its
-site-packages lists the running interpreter's site-packages folders, whether that interpreter is the
-system's or a venv's (a venv's --system-site-packages would give the base interpreter's instead, and
-would run their .pth files, e.g. another checkout's editable install). The test checks that the venv's
-own copy of taichi_snow is the one imported.
+the tests (taichi is not downloaded again; this pip installs into it), whether that is the system's
+Python or a venv (a venv's --system-site-packages would give the base interpreter's packages instead,
+and run their .pth files, e.g. another checkout's editable install): see make_venv. The tests check
+that the venv's own copy of taichi_snow is the one imported.
 """
 import json
 import os
@@ -47,13 +46,27 @@ def running_site_packages() -> list:
     return [p for p in sys.path if os.path.basename(p) in ("site-packages", "dist-packages") and os.path.isdir(p)]
 
 
+OWN = ("taichi_snow", "taichi-snow", "__editable__", "__editable___taichi_snow")
+
+
 def make_venv(venv, cwd):
     """A venv without pip (no ensurepip needed: Debian's python lacks it; this pip installs into it)
-    whose imports fall back to the running interpreter's packages; returns its python."""
+    whose imports fall back to the running interpreter's packages, less any taichi_snow installed
+    there (which would shadow the copy under test: an editable install's finder comes after sys.path)
+    and less their .pth files: a folder of links to each site-packages folder's other entries, named
+    in a .pth file of the venv's site-packages. Returns the venv's python."""
     run([sys.executable, "-m", "venv", "--without-pip", venv], cwd)
     py = venv / "bin" / "python"
+    views = []
+    for i, site in enumerate(running_site_packages()):
+        view = venv / "running-env" / str(i)
+        view.mkdir(parents=True)
+        for entry in os.scandir(site):
+            if not entry.name.startswith(OWN) and not entry.name.endswith(".pth"):
+                (view / entry.name).symlink_to(entry.path)
+        views.append(str(view))
     purelib = run([py, "-c", "import sysconfig; print(sysconfig.get_paths()['purelib'])"], cwd).stdout.strip()
-    Path(purelib, "_taichi_snow_test_env.pth").write_text("".join(p + "\n" for p in running_site_packages()))
+    Path(purelib, "_taichi_snow_test_env.pth").write_text("".join(v + "\n" for v in views))
     return py
 
 
@@ -63,14 +76,15 @@ def clean_env(tmp_path):
     return env
 
 
-def test_the_venv_sees_the_running_environment_not_the_base_one(tmp_path):
-    """make_venv's venv imports what the running interpreter imports (pytest, from wherever it is), and
-    runs no .pth file of the running environment's (an editable install elsewhere)."""
+def test_the_venv_sees_the_running_environment_less_taichi_snow(tmp_path):
+    """make_venv's venv imports what the running interpreter imports (pytest, taichi, from wherever
+    they are), but no taichi_snow and no .pth file of the running environment's (an editable install)."""
     py = make_venv(tmp_path / "venv", tmp_path)
-    code = "import pytest, sys; print(pytest.__file__); print(any('__editable__' in p for p in sys.path))"
-    where, editable = run([py, "-c", code], tmp_path, clean_env(tmp_path)).stdout.split()
+    code = ("import importlib.util, os, sys, pytest, taichi; print(os.path.realpath(pytest.__file__)); "
+            "print(importlib.util.find_spec('taichi_snow') is None, any('__editable__' in p for p in sys.path))")
+    where, no_snow, editable = run([py, "-c", code], tmp_path, clean_env(tmp_path)).stdout.split()
     import pytest as here
-    assert where == here.__file__ and editable == "False"
+    assert (where, no_snow, editable) == (os.path.realpath(here.__file__), "True", "False")
 
 
 @pytest.mark.install

@@ -180,7 +180,7 @@ def test_grid_shape_rounds_to_whole_cells_and_never_below_one(size, cell, shape)
 
 
 def test_grid_shape_is_the_solvers():
-    fluid = pytest.importorskip("taichi_snow.grid.fluid", reason="grid/fluid.py (SOLVER) has not landed")
+    from taichi_snow.grid import fluid
     for data in ({}, {"cell": 3.0}, {"cell": 100.0}, {"cell": 0.7}):
         s = Scene.from_dict({"name": "g", "air": {"model": "grid", **data}})
         assert tuple(fluid.grid_shape(s)) == limits.grid_shape(s.domain.size, s.air.cell or s.domain.spacing)
@@ -257,7 +257,6 @@ def test_check_of_a_bad_grid_exits_2_with_one_line(tmp_path):
 def test_the_grid_estimate_is_on_the_high_side_of_the_fields_a_grid_simulation_makes(monkeypatch):
     """Every Taichi field a grid Simulation makes goes through runtime.field / runtime.vector: count
     them (floats at 8 bytes, as the estimate does) with every grid option on."""
-    pytest.importorskip("taichi_snow.grid.air", reason="the grid air (grid/air.py) has not landed")
     import taichi as ti
     from taichi_snow import runtime
     from taichi_snow.simulation import Simulation

@@ -9,8 +9,7 @@ import sys
 import numpy as np
 import pytest
 
-pxr = pytest.importorskip("pxr")
-from pxr import Gf, Usd, UsdGeom  # noqa: E402
+from pxr import Gf, Usd, UsdGeom  # noqa: E402   the extra usd (installed by the test extra)
 
 from conftest import ROOT  # noqa: E402
 from taichi_snow import cli  # noqa: E402

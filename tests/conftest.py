@@ -65,7 +65,7 @@ def remove_stale_locks(cache_dir, older_than_s=STALE_LOCK_S, now=None) -> list:
 
 
 def pytest_configure(config):
-    if not hasattr(config, "workerinput"):      # once a session, in the controller, before any ti.init
+    if not hasattr(config, "workerinput") and not os.environ.get(CHILD):   # once, before any ti.init
         for lock in remove_stale_locks(taichi_cache_dir()):
             print(f"conftest: removed a stale Taichi offline-cache lock, {lock}", file=sys.stderr)
     runtime.ensure("cpu", "f32")
@@ -115,6 +115,11 @@ def scene_path():
 # worker can leave broken: a frame came back all sky, or with the cover unlit, about one clean-clone
 # run in three, never when the test ran alone. A test marked `own_process` is run by a child pytest
 # in a fresh interpreter (its fixtures are built there, not here) and its outcome reported here.
+# Not pytest-forked nor pytest-isolate: both fork (multiprocessing's "fork"), and a child forked from a
+# worker that has started Taichi (pytest_configure above, and every test before on that worker) hangs
+# in its first CPU kernel, in taichi::ThreadPool::run waiting for the pool's threads, which a fork does
+# not copy (pytest-forked 1.7.5, seen on these tests under -n 2 and on a two-test file; pytest-isolate
+# 0.0.17 does not fork on a bare marker and, with --isolate, errors on pytest 9.2's _pytest.warnings).
 CHILD = "TAICHI_SNOW_OWN_PROCESS"
 
 

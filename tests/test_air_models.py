@@ -73,7 +73,7 @@ def test_every_registered_model_has_the_interfaces_members(name):
 
 @pytest.mark.parametrize("name", list(air.MODELS))
 def test_every_model_runs_the_building_scene_and_reports_the_same_keys(name):
-    scene = Scene.load(ROOT / "taichi_snow" / "scenes" / "building.yaml", {"air.model": name, "snow.count": 200})
+    scene = Scene.load(ROOT / "scenes" / "building.yaml", {"air.model": name, "snow.count": 200})
     with Simulation(scene, threads=1) as sim:
         for a in ATTRIBUTES:
             assert hasattr(sim.air, a), (name, a)

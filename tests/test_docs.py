@@ -33,21 +33,12 @@ HEADING = re.compile(r"^\s{0,3}(#{1,6})\s+(.*?)\s*#*\s*$", re.M)
 REPO_PATH = re.compile(r"^(?:[\w.-]+/)+[\w.-]*\.(?:py|md|yaml|json|png|sh|txt|toml|gif|mp4)$")
 
 
-# The docs write the shipped scenes' folder as scenes/ (the repository's layout). Until the scenes move
-# there from the package's taichi_snow/scenes/, a path under scenes/ is looked up in the old folder.
-SCENES, OLD_SCENES = ROOT / "scenes", ROOT / "taichi_snow" / "scenes"
-
-
-def in_repo(path: pathlib.Path) -> pathlib.Path:
-    """`path`, or the same file in taichi_snow/scenes/ while the top-level scenes/ folder does not exist."""
-    if SCENES.exists() or not (path == SCENES or SCENES in path.parents):
-        return path
-    return OLD_SCENES / path.relative_to(SCENES)
+SCENES = ROOT / "scenes"      # the shipped scenes, at the repository's top
 
 
 def doc_files():
     files = [README, CHANGELOG, *sorted((ROOT / "docs").rglob("*.md")),
-             SCENES / "README.md", OLD_SCENES / "README.md"]
+             SCENES / "README.md"]
     return [f for f in files if f.exists()]
 
 
@@ -101,7 +92,6 @@ def link_problem(source: pathlib.Path, target: str, tracked) -> str:
     dest = (source.parent / path_part).resolve() if path_part else source
     if dest != ROOT and ROOT not in dest.parents:
         return "leaves the repository"
-    dest = in_repo(dest)
     if not dest.exists():
         return "no such file in the repository"
     if tracked is not None:
@@ -144,12 +134,12 @@ def test_every_link_resolves_inside_the_repository(doc):
     assert not bad, f"{doc.relative_to(ROOT)}: " + "; ".join(bad)
 
 
-@pytest.mark.parametrize("doc", [d for d in doc_files() if d.parent not in (SCENES, OLD_SCENES)],
+@pytest.mark.parametrize("doc", [d for d in doc_files() if d.parent != SCENES],
                          ids=lambda p: str(p.relative_to(ROOT)))
 def test_repository_paths_named_in_code_spans_exist(doc):
     """`taichi_snow/reference.py`, `docs/results/speed.md`: a path the prose names, from the repository root."""
     names = [m.group(2).strip() for m in CODE_SPAN.finditer(FENCE.sub("", doc.read_text(encoding="utf-8")))]
-    missing = [n for n in names if REPO_PATH.match(n) and not in_repo(ROOT / n).exists()]
+    missing = [n for n in names if REPO_PATH.match(n) and not (ROOT / n).exists()]
     assert not missing, f"{doc.relative_to(ROOT)} names files the repository lacks: {missing}"
 
 

@@ -137,26 +137,25 @@ def check_flags(args):
     _check_extras(args)
 
 
-# Optional dependencies (pyproject.toml's extras) that only some flags need: (flag, module, extra).
-EXTRAS = {"usd": ("--format usd", "pxr"), "video": ("--video FILE.mp4", "imageio_ffmpeg"),
-          "plot": ("--cover-plot/--plot", "matplotlib")}
+# Optional dependencies (pyproject.toml's extras) that only some flags need: extra -> its module.
+EXTRAS = {"usd": "pxr", "video": "imageio_ffmpeg", "plot": "matplotlib"}
 
 
-def _need_extra(extra):
+def _need_extra(flag, extra):
     """FlagError naming the pip command when the extra's module is not installed."""
     import importlib.util
-    flag, module = EXTRAS[extra]
-    if importlib.util.find_spec(module) is None:
+    if importlib.util.find_spec(EXTRAS[extra]) is None:
         raise FlagError(flag, f"needs the extra: pip install 'taichi-snow[{extra}]'")
 
 
 def _check_extras(args):
     if getattr(args, "export", None) and getattr(args, "format", None) == "usd":
-        _need_extra("usd")
+        _need_extra("--format usd", "usd")
     if getattr(args, "video", None) and Path(args.video).suffix.lower() == ".mp4":
-        _need_extra("video")
-    if getattr(args, "cover_plot", None) or getattr(args, "plot", None):
-        _need_extra("plot")
+        _need_extra("--video", "video")
+    for flag in ("--cover-plot", "--plot"):
+        if getattr(args, flag[2:].replace("-", "_"), None):
+            _need_extra(flag, "plot")
 
 
 # -- commands ----------------------------------------------------------------------------------

@@ -16,16 +16,15 @@ from test_cli import errors
 EXTRA_MODULES = {"usd": "pxr", "video": "imageio_ffmpeg", "plot": "matplotlib"}
 
 
-@pytest.mark.parametrize("extra, argv", [
-    ("usd", ["simulate", "calm", "--steps", "1", "--export", "{tmp}/usd", "--format", "usd"]),
-    ("video", ["render", "calm", "--frames", "1", "--renderer", "canvas", "--size", "64x48", "--video", "{tmp}/v.mp4"]),
-    ("plot", ["simulate", "calm", "--steps", "1", "--cover-plot", "{tmp}/c.png"]),
+@pytest.mark.parametrize("extra, flag, argv", [
+    ("usd", "--format usd", ["simulate", "calm", "--steps", "1", "--export", "{tmp}/usd", "--format", "usd"]),
+    ("video", "--video", ["render", "calm", "--frames", "1", "--renderer", "canvas", "--size", "64x48", "--video", "{tmp}/v.mp4"]),
+    ("plot", "--cover-plot", ["simulate", "calm", "--steps", "1", "--cover-plot", "{tmp}/c.png"]),
 ], ids=["usd", "video", "plot"])
-def test_a_flag_whose_extra_is_missing_names_the_pip_command(extra, argv, tmp_path, monkeypatch, capsys):
+def test_a_flag_whose_extra_is_missing_names_the_pip_command(extra, flag, argv, tmp_path, monkeypatch, capsys):
     monkeypatch.setitem(sys.modules, EXTRA_MODULES[extra], None)
     rc = cli.main([a.format(tmp=tmp_path) for a in argv])
     out, err = capsys.readouterr()
-    flag = cli.EXTRAS[extra][0]
     assert (rc, out, err) == (2, "", f"taichi-snow: {flag}: needs the extra: pip install 'taichi-snow[{extra}]'\n")
     assert not list(tmp_path.iterdir())                                    # refused before anything ran
 
@@ -33,7 +32,7 @@ def test_a_flag_whose_extra_is_missing_names_the_pip_command(extra, argv, tmp_pa
 def test_bench_plot_without_matplotlib_is_refused_before_the_bench_runs(monkeypatch):
     monkeypatch.setitem(sys.modules, "matplotlib", None)
     args = cli.build_parser().parse_args(["bench", "speed", "--quick", "--plot", "speed.png"])
-    with pytest.raises(cli.FlagError, match=r"pip install 'taichi-snow\[plot\]'"):
+    with pytest.raises(cli.FlagError, match=r"^--plot: needs the extra: pip install 'taichi-snow\[plot\]'$"):
         cli.check_flags(args)
     args = cli.build_parser().parse_args(["bench", "speed", "--quick"])
     cli.check_flags(args)                                                  # no plot: no matplotlib needed
@@ -78,4 +77,4 @@ def test_the_test_extra_installs_every_other_extra():
     text = (ROOT / "pyproject.toml").read_text()
     test = re.search(r"^test = \[(.*)\]", text, re.M).group(1)
     named = re.search(r'"taichi-snow\[([a-z,]+)\]"', test).group(1).split(",")
-    assert sorted(named) == sorted(cli.EXTRAS) == sorted(EXTRA_MODULES)
+    assert sorted(named) == sorted(cli.EXTRAS) and cli.EXTRAS == EXTRA_MODULES

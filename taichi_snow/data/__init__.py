@@ -5,6 +5,8 @@ editable install or any other, not only from the source tree.
 
 The package must be installed as files on disk (pip's normal install), since scenes are handed to
 Scene.load and to the window by path.
+
+ghia.py holds the published cavity velocities (Ghia, Ghia & Shin 1982) the grid air is validated against.
 """
 from importlib import resources
 from pathlib import Path

@@ -336,11 +336,11 @@ def _export(sim, args):
     diverged: then it holds the frames before the failing step)."""
     start = sim.steps_done
     if args.format == "usd":
-        from .export_usd import UsdWriter
+        from .export.usd import UsdWriter
         writer = UsdWriter(_usd_path(args, sim.scene), sim.scene, sim.dt, export_air=args.export_air)
         emit = writer.add_frame
     else:
-        from .export import write_frame
+        from .export.frames import write_frame
         writer = None
         emit = lambda step, snap: write_frame(snap, args.export, step, args.format)   # noqa: E731
     try:
@@ -390,7 +390,7 @@ def cmd_simulate(args) -> int:
             if args.cover_plot:
                 maps.plot_depth(args.cover_plot, snap, scene, sim.cover.open)
             if args.cover_obj:
-                from .export_usd import write_cover_obj
+                from .export.usd import write_cover_obj
                 write_cover_obj(args.cover_obj, snap, scene)
     if args.json:
         print(json.dumps(stats))

@@ -18,7 +18,7 @@ PACKAGE = "taichi_snow"
 BASE = ("", "scene", "physics", "limits", "domain", "backends", "data", "presets", "layout", "config", "air",
         "particles", "grid", "still", "cover", "cover.budget", "cover.maps", "geometry", "geometry.mesh",
         "geometry.solids", "geometry.surfaces", "geometry.terrain", "metrics", "reference")
-APP = ("cli", "__main__", "bench", "export", "export_usd")
+APP = ("cli", "__main__", "bench", "export")
 ORDER = ("base", "physics", "render", "app")
 
 

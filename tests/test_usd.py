@@ -1,4 +1,4 @@
-"""USD export (taichi_snow/export_usd.py, `simulate --export DIR --format usd`) and `--cover-obj`:
+"""USD export (taichi_snow/export/usd.py, `simulate --export DIR --format usd`) and `--cover-obj`:
 the stage opened with pxr holds the snow (and the free air) as time-sampled points equal to the
 snapshots, the buildings and terrain as static meshes on the scene's boxes, the cover as a
 time-sampled height grid at base + depth, the camera, and metres with y up."""
@@ -13,7 +13,7 @@ from pxr import Gf, Usd, UsdGeom  # noqa: E402   the extra usd (installed by the
 
 from conftest import ROOT  # noqa: E402
 from taichi_snow import cli  # noqa: E402
-from taichi_snow.export_usd import FLAKE_WIDTH, UsdWriter, write_cover_obj  # noqa: E402
+from taichi_snow.export.usd import FLAKE_WIDTH, UsdWriter, write_cover_obj  # noqa: E402
 from taichi_snow.scene import Scene  # noqa: E402
 from taichi_snow.simulation import Simulation  # noqa: E402
 

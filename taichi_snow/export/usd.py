@@ -43,7 +43,7 @@ def cover_heights(snap):
 def cover_mesh(snap, size):
     """(vertices, faces) of the cover's surface: surfaces.height_grid_mesh of cover_heights, with
     the same faces for every snapshot of a scene."""
-    from .geometry.surfaces import height_grid_mesh
+    from ..geometry.surfaces import height_grid_mesh
     return height_grid_mesh(cover_heights(snap), size)
 
 
@@ -126,8 +126,8 @@ class UsdWriter:
     # -- the static prims -------------------------------------------------------------------
     def _static(self):
         from pxr import UsdGeom
-        from .geometry import surfaces
-        from .render import palette
+        from ..geometry import surfaces
+        from ..render import palette
         UsdGeom.Scope.Define(self.stage, "/World/Buildings")
         for name, m in surfaces.buildings(self.scene):
             v, f = np.asarray(m.vertices, float), np.asarray(m.faces, np.int64)
@@ -161,7 +161,7 @@ class UsdWriter:
 
     def _camera(self):
         from pxr import Gf, UsdGeom
-        from .scene import default_camera
+        from ..scene import default_camera
         c = self.scene.camera or default_camera(self.scene.domain)
         cam = UsdGeom.Camera.Define(self.stage, "/World/Camera")
         cam.AddTransformOp().Set(Gf.Matrix4d(camera_matrix(c.position, c.lookat).tolist()))
@@ -198,7 +198,7 @@ class UsdWriter:
     def add_frame(self, step, snap):
         """Add the snapshot `snap` of step `step` as the time sample at time code `step`."""
         from pxr import Sdf, UsdGeom, Vt
-        from .render import palette
+        from ..render import palette
         if self._closed:
             raise ValueError("the USD stage is already written")
         step = int(step)

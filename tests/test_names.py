@@ -43,3 +43,27 @@ def test_no_stale_references_in_the_source_and_the_tests():
             if stale.search(line) and "shared/MODEL.md" not in line:
                 found.append(f"{p.relative_to(ROOT)}:{k}: {line.strip()}")
     assert found == []
+
+
+def test_the_readmes_layout_is_the_map_of_the_folders():
+    """Every .py and folder the README's Layout block names exists (under taichi_snow/ when indented),
+    and it names every module and subpackage at the package's top and every top-level folder."""
+    text = (ROOT / "README.md").read_text(encoding="utf-8")
+    block = text.split("## Layout\n\n```\n", 1)[1].split("```", 1)[0]
+    named, missing = set(), []
+    for line in block.splitlines():
+        base = PKG if line.startswith("  ") else ROOT
+        tokens = re.findall(r"[\w.]+/|\b\w+\.(?:py|toml|md)\b", line)
+        for k, token in enumerate(tokens):
+            # a folder's line names its own modules after it: scene/ ... schema.py
+            where = base / tokens[0] if k and tokens[0].endswith("/") and token.endswith(".py") else base
+            named.add((where, token.rstrip("/")))
+            if not (where / token).exists():
+                missing.append(token)
+    assert missing == []
+    top = {p.name for p in PKG.glob("*.py") if p.name not in ("__init__.py", "__main__.py")}
+    top |= {p.name for p in PKG.iterdir() if p.is_dir() and (p / "__init__.py").exists()}
+    assert top - {name for base, name in named if base == PKG} == set()
+    folders = {p.name for p in ROOT.iterdir() if p.is_dir() and not p.name.startswith(".") and
+               not p.name.endswith(".egg-info") and p.name not in ("build", "out", "__pycache__")}
+    assert folders - {name for base, name in named if base == ROOT} == set()

@@ -9,6 +9,7 @@ import numpy as np
 import pytest
 
 from conftest import ROOT
+from taichi_snow import data
 
 KEYS = {"steps", "sim_time_s", "air_particles", "snow_particles", "snow_mean_velocity", "snow_respawned_ground",
         "snow_respawned_collision", "air_max_speed", "finite", "wall_ms_per_step"}
@@ -28,7 +29,7 @@ def errors(r):
     return [x for x in r.stderr.splitlines() if x.strip() and not TAICHI_LOG.match(x)]
 
 
-@pytest.mark.parametrize("name", ["calm", "global_wind", "local_wind", "building", "mover", "sealed"])
+@pytest.mark.parametrize("name", data.SEED_SCENES)
 def test_check_every_scene(name):
     r = cli("check", f"scenes/{name}.yaml")
     assert r.returncode == 0, r.stderr

@@ -11,8 +11,8 @@ from taichi_snow import cli, data
 from conftest import ROOT
 from test_cli import cli as run_cli
 
-SEED_SCENES = ["building", "calm", "global_wind", "local_wind", "mover", "sealed"]   # the thesis's six
-SHIPPED = sorted(SEED_SCENES + ["drift", "roof_step", "village"])                     # the cover's two, the meshes' one
+SEED_SCENES = list(data.SEED_SCENES)
+SHIPPED = sorted(SEED_SCENES + ["drift", "roof_step", "village"])   # what must ship: the thesis's six, the cover's two, the meshes' one
 
 
 def test_scenes_lists_every_shipped_scene_with_its_description(tmp_path):

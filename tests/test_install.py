@@ -20,6 +20,7 @@ from pathlib import Path
 import pytest
 
 from conftest import ROOT
+from test_cli_commands import SHIPPED
 
 SOURCES = ("pyproject.toml", "README.md", "taichi_snow", "scenes")
 IGNORED = shutil.ignore_patterns("__pycache__", "*.pyc", "*.egg-info", "imgui.ini")
@@ -107,8 +108,7 @@ def test_wheel_installs_into_a_fresh_venv_and_runs_shipped_scenes_by_name(tmp_pa
     assert where.startswith(str(venv)), where          # the wheel's copy, not the tree nor the system's
 
     listed = run([exe, "scenes"], work, env).stdout
-    assert [line.split()[0] for line in listed.splitlines()] == [
-        "building", "calm", "drift", "global_wind", "local_wind", "mover", "roof_step", "sealed", "village"]
+    assert [line.split()[0] for line in listed.splitlines()] == SHIPPED     # every scene of the tree's scenes/
     assert "calm" in run([exe, "check", "calm"], work, env).stdout
     assert "village" in run([exe, "check", "village"], work, env).stdout        # its meshes and heightmap too
     found = run([py, "-c", "from importlib import resources; print(resources.files('taichi_snow.scenes'))"], work, env)
@@ -143,6 +143,5 @@ def test_an_editable_install_finds_the_top_level_scenes(tmp_path):
     where, scenes, barn = run([py, "-c", code], work, env).stdout.split()
     assert (where, scenes, barn) == (str(src / "taichi_snow" / "__init__.py"), str(src / "scenes"), "True")
     listed = run([exe, "scenes"], work, env).stdout
-    assert [line.split()[0] for line in listed.splitlines()] == [
-        "building", "calm", "drift", "global_wind", "local_wind", "mover", "roof_step", "sealed", "village"]
+    assert [line.split()[0] for line in listed.splitlines()] == SHIPPED     # every scene of the tree's scenes/
     assert "village" in run([exe, "check", "village"], work, env).stdout

@@ -2,7 +2,7 @@
 import numpy as np
 import pytest
 
-from taichi_snow import Scene, Simulation, metrics
+from taichi_snow import Scene, Simulation, data, metrics
 from taichi_snow.bins import Bins
 from taichi_snow.particles.particle_air import ParticleAir
 from taichi_snow.layout import path_point
@@ -326,7 +326,7 @@ def test_snapshots_name_flakes_by_their_original_index_across_sorts(scene_path):
             assert np.allclose(again[k], a[k], atol=1e-6), k
 
 
-@pytest.mark.parametrize("name", ["calm", "global_wind", "local_wind", "building", "mover", "sealed"])
+@pytest.mark.parametrize("name", data.SEED_SCENES)
 def test_each_scene_runs_500_steps_finite(scene_path, name):
     sim = Simulation(Scene.load(scene_path(name)))
     sim.step(500)

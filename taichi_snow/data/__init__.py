@@ -12,6 +12,7 @@ from importlib import resources
 from pathlib import Path
 
 DEFAULT_SCENE = "building"
+SEED_SCENES = ("building", "calm", "global_wind", "local_wind", "mover", "sealed")   # the thesis's six scenarios (3.2)
 
 
 def _root():

@@ -13,6 +13,7 @@ import scipy.sparse.linalg as spla
 
 import taichi as ti
 from taichi_snow import runtime
+from taichi_snow.grid import levels as levels_mod
 from taichi_snow.grid import pressure as pressure_mod
 from taichi_snow.grid.fluid import Fluid, grid_shape
 
@@ -152,7 +153,7 @@ def projected_error(f, solid):
 def test_one_launch_solve_rebuilds_coefficients_when_solids_move():
     shape = (12, 8, 10)
     f = make(shape, (12.0, 6.0, 10.0), (True, False, True), tolerance=1e-5, max_iterations=500)
-    assert f.pressure.one_launch is not None
+    assert f.pressure.one
     for shift, seed in ((0, 3), (4, 4)):     # the block moves 4 cells along x between the solves
         solid = np.roll(block_mask(shape), shift, axis=0)
         f.solid.from_numpy(solid)
@@ -163,32 +164,62 @@ def test_one_launch_solve_rebuilds_coefficients_when_solids_move():
         assert err <= 2e-4 * scale, (shift, err)
 
 
-@pytest.mark.parametrize("shape,periodic", [
-    ((9, 6, 7), (True, False, True)),
-    # each case compiles the kernel-per-iteration path (~55 s on the loaded 2-core machine)
-    pytest.param((10, 6, 8), (False, False, False), marks=pytest.mark.slow)])
-def test_one_launch_equals_kernel_per_iteration_path(shape, periodic):
-    """The one-launch solve (flat arrays) and the kernel-per-iteration path are the same method:
-    the same iterations (within one) and the same faces to the tolerance. (9, 6, 7) periodic in x
-    and z has odd periodic axes, where red-black does not hold and the sweeps are serial."""
-    size = tuple(float(n) for n in shape)
+@pytest.mark.parametrize("shape,periodic", [((10, 6, 14), (True, False, True)), ((12, 8, 10), (False, False, False))])
+def test_each_launch_strategy_solves_the_poisson_problem(shape, periodic):
+    """The MGPCG's two launch strategies (one serial launch; host-iterated kernels) each meet the
+    tolerance and match a sparse direct solve of the same problem, and they agree with each other.
+    (10, 6, 14) periodic in x and z has odd periodic axes on its coarse levels, where red-black does
+    not hold (serial sweeps, the full residual restricted); (12, 8, 10) has walls on every side."""
+    tol = 1e-5
     out = []
     for one_launch in (True, False):
         with runtime.arena():
-            f = Fluid(shape, size, periodic, tolerance=1e-4, max_iterations=300)
-            if not one_launch:
-                f.pressure = pressure_mod.Pressure(f, 1e-4, 300, "mg", one_launch=False)
-        assert (f.pressure.one_launch is not None) == one_launch
-        f.solid.from_numpy(block_mask(shape))
+            f = Fluid(shape, tuple(float(n) for n in shape), periodic, tolerance=tol, max_iterations=500)
+            f.pressure = pressure_mod.Pressure(f, tol, 500, "mg", one_launch=one_launch)
+        assert f.pressure.one == one_launch and f.pressure.levels == 3
+        solid = block_mask(shape)
+        f.solid.from_numpy(solid)
         set_faces(f, random_faces(f, 6))
         f._enforce()
-        n = f.project()
-        assert f.divergence()[0] <= 1e-4 * 1.05
+        err, scale, n = projected_error(f, solid)
+        assert 0 < n < 500
+        assert f.projected_divergence()[0] <= tol
+        assert f.divergence()[0] <= 1.05 * tol
+        assert err <= 2e-4 * scale, (one_launch, err)
         out.append((n, f.faces_numpy()))
     (n1, a), (n2, b) = out
     assert abs(n1 - n2) <= 1, (n1, n2)
-    scale = max(np.abs(x).max() for x in a)
-    assert max(np.abs(x - y).max() for x, y in zip(a, b)) <= 1e-3 * scale
+    assert max(np.abs(x - y).max() for x, y in zip(a, b)) <= 2e-4 * scale
+
+
+def test_flat_levels_list_each_cell_once_with_its_parent_and_children():
+    """levels.flat_layout: colours in contiguous runs, neighbours wrapped or clamped, each fine cell
+    a child of its parent exactly once, the children ascending (the gathers' order)."""
+    shape, periodic = (10, 6, 14), (True, False, True)
+    shapes = levels_mod.level_shapes(shape)
+    assert shapes == [(10, 6, 14), (5, 3, 7), (3, 2, 4)]
+    lay = levels_mod.flat_layout(shapes, periodic)
+    off, mid, nb, par, kids, order = lay["off"], lay["mid"], lay["nb"], lay["par"], lay["kids"], lay["order"]
+    assert list(off) == [0, 840, 945, 969] and list(lay["colourable"]) == [1, 0, 0]
+    assert sorted(order.ravel()) == list(range(840))
+    I = np.indices(shape)
+    colour = (I[0] + I[1] + I[2]) & 1
+    assert (order[colour == 0] < mid[0]).all() and (order[colour == 1] >= mid[0]).all()
+    assert (lay["cell"][order.ravel()] == I.reshape(3, -1).T).all()
+    assert nb[order[9, 0, 0]][0] == order[0, 0, 0] and nb[order[0, 0, 0]][1] == order[9, 0, 0]   # x wraps
+    assert nb[order[0, 5, 0]][2] == order[0, 5, 0] and nb[order[0, 0, 0]][3] == order[0, 0, 0]   # y walls
+    assert nb[order[0, 4, 0]][2] == order[0, 5, 0]
+    assert (par[off[2]:] == -1).all()
+    for l in (1, 2):
+        listed = []
+        for j in range(off[l], off[l + 1]):
+            ch = kids[j - off[1]]
+            ch = ch[ch >= 0]
+            assert len(ch) >= 1 and (np.diff(ch) > 0).all() and (par[ch] == j).all()
+            if l == 1:                                   # one 2 x 2 x 2 block of the grid
+                assert len({tuple(c) for c in lay["cell"][ch] // 2}) == 1
+            listed += list(ch)
+        assert sorted(listed) == list(range(off[l - 1], off[l]))      # every fine cell once
 
 
 # One configuration for the advection tests (each configuration compiles its own kernels).

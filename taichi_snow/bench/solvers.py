@@ -4,10 +4,11 @@ The same Poisson problem for each (the projection of a Fluid: a 4 m/s wind along
 noise on every face, a building-like solid block inside, periodic x and z, walls top and bottom,
 2 m cells), solved to max |A phi + div| <= TOLERANCE (1/s):
 
-- mgpcg (one launch): the shipped solver on the CPU (pressure_small.SmallSolve);
-- mgpcg (kernel per iteration): the same method, one kernel per CG iteration (the GPU path);
+- mgpcg (one launch): the shipped solver on the CPU (grid/pressure.py's one-launch strategy);
+- mgpcg (kernel per iteration): the same solver host-iterated, kernels per CG iteration (the GPU path);
 - cg + jacobi (one launch): the MG preconditioner off;
-- ti.linalg.MatrixFreeCG: Taichi's CG with a LinearOperator whose matvec is Pressure.apply_A.
+- ti.linalg.MatrixFreeCG: Taichi's CG with a LinearOperator whose matvec is Pressure.apply_A (on the
+  solver's flat cell order; without a preconditioner it has one level, the grid's cells).
   It stops on the L2 norm, sqrt(r.r) < tol; given tol = TOLERANCE that implies the max-norm
   criterion (|r|_max <= |r|_2), so it does somewhat more than the others. Its kernels are
   defined inside the call, so every call compiles (or loads from the offline cache) anew.
@@ -60,7 +61,7 @@ class MatrixFree:
         self.f = fluid
         with runtime.arena():
             self.p = Pressure(fluid, TOLERANCE, MAX_ITERATIONS, "none", one_launch=False)
-            self.x = runtime.field(float, fluid.shape)    # the warm start, kept between solves
+            self.x = runtime.field(float, fluid.cells)    # the warm start, kept between solves
             self.maxr = runtime.field(float, ())
         fluid.pressure = self.p             # _apply_pressure reads this phi
         self.calls = 0
@@ -68,8 +69,8 @@ class MatrixFree:
 
     @ti.kernel
     def matvec(self, v: ti.template(), out: ti.template()):
-        for I in ti.grouped(ti.ndrange(*self.f.shape)):
-            out[I] = self.p.apply_A(0, v, I)
+        for i in range(self.p.cells):
+            out[i] = self.p.apply_A(v, i)
 
     def counted(self, v, out):
         self.calls += 1
@@ -78,18 +79,18 @@ class MatrixFree:
     @ti.kernel
     def finish(self):
         """phi = x; the largest |b - A x| over active cells (b = r[0])."""
-        for I in ti.grouped(ti.ndrange(*self.f.shape)):
-            self.p.phi[I] = self.x[I]
-        for I in ti.grouped(ti.ndrange(*self.f.shape)):
-            if self.p.diag[0][I] > 0.0:
-                ti.atomic_max(self.maxr[None], ti.abs(self.p.r[0][I] - self.p.apply_A(0, self.x, I)))
+        for i in range(self.p.cells):
+            self.p.phi[self.p.cell[i]] = self.x[i]
+        for i in range(self.p.cells):
+            if self.p.dg[i] > 0.0:
+                ti.atomic_max(self.maxr[None], ti.abs(self.p.r[i] - self.p.apply_A(self.x, i)))
 
     def solve(self) -> int:
         self.p.phi.fill(0.0)
-        self.p._begin()                     # coefficients, r[0] = b = -div - mean (phi = 0)
+        self.p._begin()                     # coefficients, r = b = -div - mean (phi = 0)
         self.calls = 0
         self.op = ti.linalg.LinearOperator(self.counted)
-        ti.linalg.MatrixFreeCG(self.op, self.p.r[0], self.x, tol=TOLERANCE, maxiter=MAX_ITERATIONS)
+        ti.linalg.MatrixFreeCG(self.op, self.p.r, self.x, tol=TOLERANCE, maxiter=MAX_ITERATIONS)
         self.maxr[None] = 0.0
         self.finish()
         return max(self.calls - 1, 0)       # one matvec is the initial residual

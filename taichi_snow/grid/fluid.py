@@ -270,7 +270,8 @@ class Fluid(Mac):
         """(max, rms) of |div u| over fluid cells, 1/s, right after the last projection: the
         solve's final residual (A phi + div), still in the solver's fields. The faces read now may
         hold more (the snow's reaction is added after the projection, for the next one)."""
-        r = self.pressure.r[0].to_numpy().astype(np.float64)[self.pressure.diag[0].to_numpy() > 0.0]
+        r, fluid = self.pressure.final_residual()
+        r = r.astype(np.float64)[fluid]
         if r.size == 0 or self.solves == 0:
             return self.divergence()
         return float(np.abs(r).max()), float(np.sqrt(np.mean(r * r)))

@@ -1,4 +1,5 @@
-"""The pressure projection's Poisson solve: multigrid-preconditioned conjugate gradients.
+"""The pressure projection's Poisson solve: multigrid-preconditioned conjugate gradients, written once,
+with two launch strategies.
 
 With phi = p dt / rho, a free face's velocity becomes u_a -= (phi_hi - phi_lo) / h_a, so a fluid
 cell's divergence becomes div + (A phi), where
@@ -16,46 +17,44 @@ taichi/examples/algorithm/mgpcg.py: red-black Gauss-Seidel smoothing (red then b
 black then red coming up, so the cycle is a symmetric operator), restriction by summing the 2x2x2
 children (R = P^T), piecewise-constant prolongation P, coarse face coefficients the sum of the
 fine ones across the coarse face over the coarsening ratio r_a (0.5 Galerkin in 3D: the
-coarse-grid rediscretisation), cells coarsened by ceil(n/2) per axis. A coarse cell is active
-when any fine cell under it is. Periodic axes wrap at every level.
+coarse-grid rediscretisation). A coarse cell is active when any fine cell under it is. Every level
+lives in flat arrays (levels.py), so that one code path serves all levels. It stops when
+max |A phi + div| <= tolerance, or after max_iterations.
 
-On the CPU, grids of at most SMALL_CELLS cells solve in ONE serial kernel launch
-(pressure_small.SmallSolve: the same method on flat arrays, levels a run-time loop, so it compiles
-in a few seconds at any size; the host reads the iteration count only). On the 2-core CPU it beats
-the kernel-per-iteration path below at every size measured up to 128 x 32 x 128 (docs/results/solvers.md):
-that path pays a parallel loop's start (~80 us, far more on loaded cores) about 30 times an
-iteration. The kernel-per-iteration path serves the GPU and larger grids: its dot products are
-summed in CHUNKS fixed runs (the same bytes on any thread count); the largest |residual| uses
-atomic max, which is exact.
+Two launch strategies run these same ti.funcs:
+
+- one launch (the default on the CPU for at most SMALL_CELLS cells): the whole solve is one serial
+  task (coefficients, residual, the CG `while` loop, the copy back), the level loops at run time,
+  so it compiles in seconds at any size; the host reads the iteration count only. On the 2-core
+  CPU a parallel loop's start (~80 us) costs more than the work of a level on these grids.
+- host-iterated (GPUs, larger CPU grids): kernels for the start, each CG iteration and the copy
+  back, the host reading max |r| after each iteration; the levels unrolled, every flat loop a
+  parallel loop, serial where a level is small or red-black does not hold on it (an odd periodic
+  axis: neighbours share a colour, so parallel sweeps would race).
+
+They differ only in the order of the sums (the dot products, the mean): one launch adds in flat
+order; host-iterated in CHUNKS fixed runs on the CPU (the same bytes on any thread count) and with
+atomics on a GPU. Gathers (restriction, coarse coefficients) add children in ascending order in
+both, and max |r| is exact.
 """
 import numpy as np
 
 import taichi as ti
 
 from .. import runtime
-from .pressure_small import SmallSolve
+from .levels import flat_layout, level_shapes
 
-CHUNKS = 16             # fixed runs of the dot products (config.CHUNKS's idea)
+CHUNKS = 16             # fixed runs of the host-iterated dot products (config.CHUNKS's idea)
 SMALL_CELLS = 1 << 20   # at most this many cells (CPU): the whole solve in one serial launch
-COARSEST_CELLS = 64     # coarsen until a level has at most this many cells
 SMOOTH = 2              # red-black sweeps before and after the coarse correction
 BOTTOM_SWEEPS = 24      # red-black sweeps on the coarsest level
 PRECONDITIONERS = ("mg", "jacobi", "none")
 
 
-def level_shapes(shape) -> list:
-    """Multigrid level shapes, finest first: ceil(n/2) per axis until COARSEST_CELLS cells."""
-    out = [tuple(shape)]
-    while np.prod(out[-1]) > COARSEST_CELLS and max(out[-1]) > 1:
-        out.append(tuple((n + 1) // 2 for n in out[-1]))
-    return out
-
-
 @ti.data_oriented
 class Pressure:
     def __init__(self, fluid, tolerance=1e-3, max_iterations=200, preconditioner="mg", one_launch=None):
-        """one_launch: solve in one serial launch (pressure_small); None: on the CPU at most
-        SMALL_CELLS cells."""
+        """one_launch: the launch strategy (None: one launch on the CPU for at most SMALL_CELLS cells)."""
         if preconditioner not in PRECONDITIONERS:
             raise ValueError(f"preconditioner must be one of {PRECONDITIONERS}")
         self.f = fluid
@@ -64,156 +63,227 @@ class Pressure:
         self.kind = preconditioner
         self.shapes = level_shapes(fluid.shape) if preconditioner == "mg" else [tuple(fluid.shape)]
         self.levels = len(self.shapes)
-        self.ratio = [tuple(2 if n > 1 else 1 for n in s) for s in self.shapes]
-        if one_launch is None:
-            one_launch = runtime.on_cpu() and fluid.cells <= SMALL_CELLS
-        self.small = bool(one_launch)
-        self.cpu = runtime.on_cpu()
         self.cells = fluid.cells
-        # serial loops: small levels, and levels whose red-black colouring wraps badly (an odd
-        # periodic axis makes neighbours share a colour: parallel sweeps would race there)
-        self.serial = [runtime.serial(int(np.prod(s)), 20.0) or not self._colourable(s)
-                       for s in self.shapes]
-        F, V = runtime.field, runtime.vector
-        shape = self.shapes[0]
-        self.phi = F(float, shape)     # the pressure (dt / rho), kept for the warm start
-        self.maxr = F(float, ())
-        if self.small:   # the one-launch solve keeps its own flat arrays; r[0], diag[0] are copies
-            self.r, self.diag = [F(float, shape)], [F(float, shape)]
-            self.one_launch = SmallSolve(self, SMOOTH, BOTTOM_SWEEPS)
-            return
-        self.one_launch = None
-        self.coef = [V(3, float, s) for s in self.shapes]   # low-face coefficients
-        self.diag = [F(float, s) for s in self.shapes]
-        self.r = [F(float, s) for s in self.shapes]
-        self.z = [F(float, s) for s in self.shapes]
-        self.res = [F(float, s) for s in self.shapes[:-1]]   # r - A z before restriction
-        self.d = F(float, shape)
-        self.q = F(float, shape)
-        self.partial = F(ti.f64, CHUNKS)
-        self.rz = F(float, ())
-        self.dot_out = F(ti.f64, ())
-        self.alpha = F(float, ())
-        self.beta = F(float, ())
+        self.cpu = runtime.on_cpu()
+        if one_launch is None:
+            one_launch = self.cpu and self.cells <= SMALL_CELLS
+        self.one = bool(one_launch)
+        self.bottom = BOTTOM_SWEEPS if self.levels > 1 else SMOOTH
+        lay = flat_layout(self.shapes, fluid.periodic)
+        self.order = lay["order"]        # flat[order]: a row-major array over the grid
+        n = int(lay["off"][-1])
+        self.serial = [runtime.serial(int(np.prod(s)), 20.0) or not c for s, c in zip(self.shapes, lay["colourable"])]
         self.chunk_len = -(-self.cells // CHUNKS)
+        F, V = runtime.field, runtime.vector
+        self.phi = F(float, fluid.shape)   # the pressure (dt / rho): applied, checkpointed, the warm start
+        self.maxr, self.mean, self.rz, self.alpha, self.beta = (F(float, ()) for _ in range(5))
+        self.dot_out, self.total, self.changed = F(ti.f64, ()), F(ti.f64, ()), F(ti.i32, ())
+        self.partial = F(ti.f64, CHUNKS)
+        self.off, self.mid = F(ti.i32, self.levels + 1), F(ti.i32, self.levels)
+        self.colourable, self.ratio = F(ti.i32, self.levels), V(3, float, self.levels)
+        self.nb, self.par, self.low = V(6, ti.i32, n), F(ti.i32, n), F(ti.i32, n)
+        self.kids, self.cell = V(8, ti.i32, lay["kids"].shape[0]), V(3, ti.i32, self.cells)
+        self.fluid = F(ti.i32, self.cells)    # the solid flags the coefficients were built from
+        self.cf, self.dg = V(6, float, n), F(float, n)     # face coefficients (nb's order), diagonal
+        self.r, self.z = F(float, n), F(float, n)           # residual and correction, every level
+        self.x, self.d, self.q = F(float, self.cells), F(float, self.cells), F(float, self.cells)
+        for name in ("off", "mid", "colourable", "ratio", "nb", "par", "low", "kids", "cell"):
+            runtime.fill(getattr(self, name), lay[name])
+        runtime.fill(self.fluid, np.full(self.cells, -1, np.int32))   # the first solve builds
 
-    def _colourable(self, s) -> bool:
-        return all(not p or n == 1 or n % 2 == 0 for p, n in zip(self.f.periodic, s))
+    def serial_at(self, l) -> bool:
+        """Whether level l's loops run serially (at compile time; l is a run-time value in one launch)."""
+        return True if self.one else self.serial[l]
 
-    # ---- operator --------------------------------------------------------------------------
+    # ---- operator --------------------------------------------------------------------------------
     @ti.func
-    def up(self, l: ti.template(), I, b: ti.template()):
-        """Index of the cell above I along b (wrapped) and the coefficient of the face between."""
-        s = ti.static(self.shapes[l])
-        J = I
-        J[b] = I[b] + 1
-        c = 0.0
-        if ti.static(self.f.periodic[b]):
-            J[b] = J[b] % s[b]
-            c = self.coef[l][J][b]
-        elif J[b] < s[b]:
-            c = self.coef[l][J][b]
-        else:
-            J[b] = I[b]
-        return J, c
-
-    @ti.func
-    def down(self, l: ti.template(), I, b: ti.template()):
-        s = ti.static(self.shapes[l])
-        J = I
-        J[b] = I[b] - 1
-        if ti.static(self.f.periodic[b]):
-            J[b] = (J[b] + s[b]) % s[b]
-        else:
-            J[b] = ti.max(J[b], 0)
-        return J, self.coef[l][I][b]
-
-    @ti.func
-    def neighbours(self, l: ti.template(), x: ti.template(), I):
+    def nbr(self, x: ti.template(), i):
         """sum over faces of c_f x_neighbour."""
+        c, n = self.cf[i], self.nb[i]
         s = 0.0
-        for b in ti.static(range(3)):
-            J, c = self.up(l, I, b)
-            K, c2 = self.down(l, I, b)
-            s += c * x[J] + c2 * x[K]
+        for k in ti.static(range(6)):
+            s += c[k] * x[n[k]]
         return s
 
     @ti.func
-    def apply_A(self, l: ti.template(), x: ti.template(), I):
-        return self.diag[l][I] * x[I] - self.neighbours(l, x, I)
+    def apply_A(self, x: ti.template(), i):
+        return self.dg[i] * x[i] - self.nbr(x, i)
 
-    # ---- setup: coefficients from the solids ------------------------------------------------
+    # ---- coefficients ------------------------------------------------------------------------------
     @ti.func
-    def setup(self):
-        f = self.f
-        n = ti.static(f.shape)
-        ti.loop_config(serialize=ti.static(self.serial[0]))
-        for I in ti.grouped(ti.ndrange(*n)):
-            c = ti.Vector([0.0, 0.0, 0.0])
-            for b in ti.static(range(3)):
-                open_ = f.cell_fluid(I)
-                if ti.static(f.periodic[b]):
-                    if ti.static(n[b] == 1):
-                        open_ = False
-                elif I[b] == 0:
-                    open_ = False
-                J = I
-                J[b] = (I[b] - 1 + n[b]) % n[b]
-                if open_ and f.cell_fluid(J):
-                    c[b] = 1.0 / ti.static(f.h[b] ** 2)
-            self.coef[0][I] = c
-        for l in ti.static(range(1, self.levels)):
-            self.coarsen(l)
-        for l in ti.static(range(self.levels)):
-            self.make_diag(l)
+    def build(self):
+        """Coefficients and diagonals of every level, rebuilt when a cell's solid flag changed since
+        the last solve (a moving solid), else kept."""
+        for _ in range(1):
+            self.changed[None] = 0
+        ti.loop_config(serialize=ti.static(self.serial_at(0)))
+        for i in range(self.cells):
+            fl = 1 if self.f.cell_fluid(self.cell[i]) else 0
+            if fl != self.fluid[i]:
+                self.changed[None] = 1
+            self.fluid[i] = fl
+        h = ti.static(self.f.h)
+        ti.loop_config(serialize=ti.static(self.serial_at(0)))
+        for i in range(self.cells):   # level 0: a face is open between two distinct fluid cells
+            if self.changed[None]:
+                c = ti.Vector([0.0] * 6)
+                for k in ti.static(range(6)):
+                    j = self.nb[i][k]
+                    if j != i and self.fluid[i] == 1 and self.fluid[j] == 1:
+                        c[k] = 1.0 / ti.static(h[k // 2] ** 2)
+                self.cf[i] = c
+        if ti.static(self.one):
+            for l in range(1, self.levels):
+                self.coarsen(l)
+        else:
+            for l in ti.static(range(1, self.levels)):
+                self.coarsen(l)
+        ti.loop_config(serialize=ti.static(self.serial_at(0)))
+        for i in range(self.off[self.levels]):
+            if self.changed[None]:
+                self.dg[i] = self.cf[i].sum()
 
     @ti.func
     def coarsen(self, l: ti.template()):
-        fine, s, r = ti.static(self.shapes[l - 1], self.shapes[l], self.ratio[l - 1])
-        ti.loop_config(serialize=ti.static(self.serial[l]))
-        for C in ti.grouped(ti.ndrange(*s)):
-            c = ti.Vector([0.0, 0.0, 0.0])
-            for b in ti.static(range(3)):
-                if ti.static(not (self.f.periodic[b] and s[b] == 1)):
-                    acc = 0.0
-                    for d in ti.static(ti.grouped(ti.ndrange(*[1 if a == b else r[a] for a in range(3)]))):
-                        K = C * ti.Vector(r) + d
-                        inside = True
-                        for a in ti.static(range(3)):
-                            if K[a] >= fine[a]:
-                                inside = False
-                        if inside:
-                            acc += self.coef[l - 1][K][b]
-                    c[b] = acc / ti.static(r[b])
-            self.coef[l][C] = c
+        """Level l's faces from level l-1's: a coarse low face is its fine low faces' sum over r_b
+        (none past a wall or along a periodic axis of one cell); the up face is the up neighbour's low."""
+        ti.loop_config(serialize=ti.static(self.serial_at(l)))
+        for j in range(self.off[l], self.off[l + 1]):
+            if self.changed[None]:
+                c = ti.Vector([0.0] * 6)
+                for k in ti.static(range(8)):
+                    i = self.kids[j - self.cells][k]
+                    if i >= 0:
+                        for b in ti.static(range(3)):
+                            if self.low[i] & (1 << b):
+                                c[2 * b + 1] += self.cf[i][2 * b + 1] / self.ratio[l - 1][b]
+                for b in ti.static(range(3)):
+                    if self.nb[j][2 * b + 1] == j:
+                        c[2 * b + 1] = 0.0
+                self.cf[j] = c
+        ti.loop_config(serialize=ti.static(self.serial_at(l)))
+        for j in range(self.off[l], self.off[l + 1]):
+            if self.changed[None]:
+                for b in ti.static(range(3)):
+                    up = self.nb[j][2 * b]
+                    self.cf[j][2 * b] = 0.0 if up == j else self.cf[up][2 * b + 1]
+
+    # ---- multigrid ---------------------------------------------------------------------------------
+    @ti.func
+    def sweep(self, l: ti.template(), colour: ti.template()):
+        """Gauss-Seidel over one colour of level l (a contiguous run)."""
+        lo = self.mid[l] if ti.static(colour) else self.off[l]
+        hi = self.off[l + 1] if ti.static(colour) else self.mid[l]
+        ti.loop_config(serialize=ti.static(self.serial_at(l)))
+        for i in range(lo, hi):
+            if self.dg[i] > 0.0:
+                self.z[i] = (self.r[i] + self.nbr(self.z, i)) / self.dg[i]
 
     @ti.func
-    def make_diag(self, l: ti.template()):
-        ti.loop_config(serialize=ti.static(self.serial[l]))
-        for I in ti.grouped(ti.ndrange(*self.shapes[l])):
-            s = 0.0
-            for b in ti.static(range(3)):
-                _, c = self.up(l, I, b)
-                s += c + self.coef[l][I][b]
-            self.diag[l][I] = s
+    def smooth(self, l: ti.template(), sweeps: ti.template(), first: ti.template()):
+        """`sweeps` red-black sweeps on level l, colour `first` first in each."""
+        if ti.static(self.serial_at(l)):
+            ti.loop_config(serialize=True)
+            for _ in range(1):      # one serial task, the sweeps a run-time loop
+                for _s in range(sweeps):
+                    self.sweep(l, first)
+                    self.sweep(l, 1 - first)
+        else:
+            for _s in ti.static(range(sweeps)):
+                self.sweep(l, first)
+                self.sweep(l, 1 - first)
 
-    # ---- reductions --------------------------------------------------------------------------
     @ti.func
-    def unflat(self, idx):
-        n = ti.static(self.f.shape)
-        return ti.Vector([idx // (n[1] * n[2]), (idx // n[2]) % n[1], idx % n[2]])
+    def restrict(self, l: ti.template()):
+        """r[l+1] = R (r - A z) of level l, each coarse cell its children's sum in ascending order;
+        z[l+1] = 0. Colour 1 was relaxed last, so where red-black holds its residual is 0 and colour
+        0 alone is summed. One launch scatters (a serial loop over the fine cells), host-iterated
+        gathers (a parallel loop over the coarse cells): the same sums, but fast math contracts the
+        multiply-adds of the two loops differently, so their last bits may differ."""
+        if ti.static(self.one):
+            for j in range(self.off[l + 1], self.off[l + 2]):
+                self.r[j] = 0.0
+                self.z[j] = 0.0
+            hi = self.mid[l] if self.colourable[l] else self.off[l + 1]
+            for i in range(self.off[l], hi):
+                pa = self.par[i]
+                self.r[pa] = self.r[pa] + (self.r[i] - self.apply_A(self.z, i))
+        else:
+            ti.loop_config(serialize=ti.static(self.serial_at(l + 1)))
+            for j in range(self.off[l + 1], self.off[l + 2]):
+                hi = self.mid[l] if self.colourable[l] else self.off[l + 1]
+                acc = 0.0
+                for k in ti.static(range(8)):
+                    i = self.kids[j - self.cells][k]
+                    if i >= 0 and i < hi:
+                        acc += self.r[i] - self.apply_A(self.z, i)
+                self.r[j] = acc
+                self.z[j] = 0.0
 
+    @ti.func
+    def prolong(self, l: ti.template()):
+        """z of level l += its parents' z (piecewise constant)."""
+        ti.loop_config(serialize=ti.static(self.serial_at(l)))
+        for i in range(self.off[l], self.off[l + 1]):
+            self.z[i] += self.z[self.par[i]]
+
+    @ti.func
+    def down(self, l: ti.template()):
+        self.smooth(l, SMOOTH, 0)
+        self.restrict(l)
+
+    @ti.func
+    def up(self, l: ti.template()):
+        self.prolong(l)
+        self.smooth(l, SMOOTH, 1)
+
+    @ti.func
+    def precondition(self):
+        """z = M r on the finest level: a V-cycle (red first going down, black first coming up, so
+        symmetric), or Jacobi, or none."""
+        if ti.static(self.kind == "mg"):
+            L = ti.static(self.levels - 1)
+            ti.loop_config(serialize=ti.static(self.serial_at(0)))
+            for i in range(self.cells):
+                self.z[i] = 0.0
+            if ti.static(self.one):
+                for l in range(L):
+                    self.down(l)
+            else:
+                for l in ti.static(range(L)):
+                    self.down(l)
+            self.smooth(L, ti.static(self.bottom), 0)
+            self.smooth(L, ti.static(self.bottom), 1)
+            if ti.static(self.one):
+                for k in range(L):
+                    self.up(L - 1 - k)
+            else:
+                for k in ti.static(range(L)):
+                    self.up(L - 1 - k)
+        else:
+            ti.loop_config(serialize=ti.static(self.serial_at(0)))
+            for i in range(self.cells):
+                z = 0.0
+                if self.dg[i] > 0.0:
+                    z = self.r[i] / self.dg[i] if ti.static(self.kind == "jacobi") else self.r[i]
+                self.z[i] = z
+
+    # ---- reductions --------------------------------------------------------------------------------
     @ti.func
     def dot(self, a: ti.template(), b: ti.template()):
-        """self.dot_out = sum a * b over the finest grid, in a fixed order."""
-        if ti.static(self.cpu):
-            for v in range(CHUNKS * runtime.CPU_BLOCK):
+        """dot_out = sum of a b over the finest level, in f64 and a fixed order."""
+        if ti.static(self.one):
+            s = ti.f64(0.0)
+            for i in range(self.cells):
+                s += ti.f64(a[i] * b[i])
+            self.dot_out[None] = s
+        elif ti.static(self.cpu):
+            for v in range(CHUNKS * runtime.CPU_BLOCK):   # run c at iteration c * CPU_BLOCK
                 if v % runtime.CPU_BLOCK == 0:
                     c = v // runtime.CPU_BLOCK
                     s = ti.f64(0.0)
-                    for idx in range(c * self.chunk_len, ti.min((c + 1) * self.chunk_len, self.cells)):
-                        I = self.unflat(idx)
-                        s += ti.f64(a[I] * b[I])
+                    for i in range(c * self.chunk_len, ti.min((c + 1) * self.chunk_len, self.cells)):
+                        s += ti.f64(a[i] * b[i])
                     self.partial[c] = s
             for _ in range(1):
                 s = ti.f64(0.0)
@@ -223,148 +293,109 @@ class Pressure:
         else:
             for _ in range(1):
                 self.dot_out[None] = 0.0
-            for I in ti.grouped(ti.ndrange(*self.shapes[0])):
-                self.dot_out[None] += ti.f64(a[I] * b[I])
+            for i in range(self.cells):
+                self.dot_out[None] += ti.f64(a[i] * b[i])
 
     @ti.func
-    def max_residual(self):
-        for _ in range(1):
-            self.maxr[None] = 0.0
-        ti.loop_config(serialize=ti.static(self.serial[0]))
-        for I in ti.grouped(ti.ndrange(*self.shapes[0])):
-            ti.atomic_max(self.maxr[None], ti.abs(self.r[0][I]))
-
-    # ---- multigrid ---------------------------------------------------------------------------
-    @ti.func
-    def relax(self, l: ti.template(), I):
-        dg = self.diag[l][I]
-        if dg > 0.0:
-            self.z[l][I] = (self.r[l][I] + self.neighbours(l, self.z[l], I)) / dg
-
-    @ti.func
-    def smooth(self, l: ti.template(), sweeps: ti.template(), first: ti.template()):
-        """`sweeps` red-black Gauss-Seidel sweeps on level l, colour `first` first in each."""
-        if ti.static(self.serial[l]):
-            # one serial task with a run-time loop: compact code for small levels
-            for _ in range(1):
-                for s in range(sweeps):
-                    for colour in ti.static((first, 1 - first)):
-                        for I in ti.grouped(ti.ndrange(*self.shapes[l])):
-                            if (I[0] + I[1] + I[2]) & 1 == colour:
-                                self.relax(l, I)
+    def matvec_dot(self):
+        """q = A d and dot_out = d . q: in one launch a single loop, host-iterated the loop, then dot
+        (the same q and sum order; the fused loop is one launch's form, whose bytes it keeps)."""
+        if ti.static(self.one):
+            s = ti.f64(0.0)
+            for i in range(self.cells):
+                self.q[i] = self.apply_A(self.d, i)
+                s += ti.f64(self.d[i] * self.q[i])
+            self.dot_out[None] = s
         else:
-            for s in ti.static(range(sweeps)):
-                for colour in ti.static((first, 1 - first)):
-                    for I in ti.grouped(ti.ndrange(*self.shapes[l])):
-                        if (I[0] + I[1] + I[2]) & 1 == colour:
-                            self.relax(l, I)
+            ti.loop_config(serialize=ti.static(self.serial_at(0)))
+            for i in range(self.cells):
+                self.q[i] = self.apply_A(self.d, i)
+            self.dot(self.d, self.q)
 
     @ti.func
-    def restrict(self, l: ti.template()):
-        """r[l+1] = R (r[l] - A z[l]), the children summed by a gather; z[l+1] = 0."""
-        fine, r = ti.static(self.shapes[l], self.ratio[l])
-        ti.loop_config(serialize=ti.static(self.serial[l]))
-        for I in ti.grouped(ti.ndrange(*fine)):
-            self.res[l][I] = self.r[l][I] - self.apply_A(l, self.z[l], I)
-        ti.loop_config(serialize=ti.static(self.serial[l + 1]))
-        for C in ti.grouped(ti.ndrange(*self.shapes[l + 1])):
-            acc = 0.0
-            for d in ti.static(ti.grouped(ti.ndrange(*r))):
-                K = ti.min(C * ti.Vector(r) + d, ti.Vector(fine) - 1)
-                if all(C * ti.Vector(r) + d < ti.Vector(fine)):
-                    acc += self.res[l][K]
-            self.r[l + 1][C] = acc
-            self.z[l + 1][C] = 0.0
-
-    @ti.func
-    def prolong(self, l: ti.template()):
-        r = ti.static(self.ratio[l])
-        ti.loop_config(serialize=ti.static(self.serial[l]))
-        for I in ti.grouped(ti.ndrange(*self.shapes[l])):
-            self.z[l][I] += self.z[l + 1][I // ti.Vector(r)]
-
-    @ti.func
-    def precondition(self):
-        """z[0] = M r[0]."""
-        if ti.static(self.kind == "mg"):
-            ti.loop_config(serialize=ti.static(self.serial[0]))
-            for I in ti.grouped(ti.ndrange(*self.shapes[0])):
-                self.z[0][I] = 0.0
-            for l in ti.static(range(self.levels - 1)):
-                self.smooth(l, SMOOTH, 0)
-                self.restrict(l)
-            L = ti.static(self.levels - 1)
-            self.smooth(L, ti.static(BOTTOM_SWEEPS if L > 0 else SMOOTH), 0)
-            self.smooth(L, ti.static(BOTTOM_SWEEPS if L > 0 else SMOOTH), 1)
-            for l in ti.static(list(reversed(range(self.levels - 1)))):
-                self.prolong(l)
-                self.smooth(l, SMOOTH, 1)
+    def note_max(self, v):
+        """maxr = max(maxr, v) (exact in any order)."""
+        if ti.static(self.one):
+            self.maxr[None] = ti.max(self.maxr[None], v)
         else:
-            ti.loop_config(serialize=ti.static(self.serial[0]))
-            for I in ti.grouped(ti.ndrange(*self.shapes[0])):
-                dg = self.diag[0][I]
-                z = 0.0
-                if dg > 0.0:
-                    z = self.r[0][I] / dg if ti.static(self.kind == "jacobi") else self.r[0][I]
-                self.z[0][I] = z
+            ti.atomic_max(self.maxr[None], v)
 
-
-    # ---- CG ----------------------------------------------------------------------------------
+    # ---- CG ----------------------------------------------------------------------------------------
     @ti.func
     def begin(self):
-        """Coefficients, r = -div - mean, r -= A phi (warm start), max |r|; rz = 0 (restart)."""
-        self.setup()
-        f = self.f
-        ti.loop_config(serialize=ti.static(self.serial[0]))
-        for I in ti.grouped(ti.ndrange(*self.shapes[0])):
-            v = 0.0
-            if self.diag[0][I] > 0.0:
-                v = -f.cell_divergence(I)
-            self.r[0][I] = v
-            self.d[I] = 1.0 if self.diag[0][I] > 0.0 else 0.0    # the active mask, for the mean
-        self.dot(self.r[0], self.d)
+        """Coefficients; x = phi (the warm start); r = -div - mean - A x on fluid cells; max |r|;
+        d = 0 and rz = 0 (CG restarts)."""
+        self.build()
+        ti.loop_config(serialize=ti.static(self.serial_at(0)))
+        for i in range(self.cells):
+            I = self.cell[i]
+            self.x[i] = self.phi[I]
+            self.d[i] = 0.0
+            v, m = 0.0, 0.0
+            if self.dg[i] > 0.0:
+                v, m = -self.f.cell_divergence(I), 1.0
+            self.r[i] = v
+            self.q[i] = m        # the fluid cells, for the mean
+        self.dot(self.r, self.q)
         for _ in range(1):
-            self.alpha[None] = ti.cast(self.dot_out[None], float)
-        self.dot(self.d, self.d)
-        ti.loop_config(serialize=ti.static(self.serial[0]))
-        for I in ti.grouped(ti.ndrange(*self.shapes[0])):
-            if self.diag[0][I] > 0.0:
-                mean = self.alpha[None] / ti.cast(ti.max(self.dot_out[None], 1.0), float)
-                self.r[0][I] = self.r[0][I] - mean - self.apply_A(0, self.phi, I)
-            self.d[I] = 0.0
+            self.total[None] = self.dot_out[None]
+        self.dot(self.q, self.q)
         for _ in range(1):
+            self.mean[None] = ti.cast(self.total[None] / ti.max(self.dot_out[None], 1.0), float)
+            self.maxr[None] = 0.0
             self.rz[None] = 0.0
-        self.max_residual()
+        ti.loop_config(serialize=ti.static(self.serial_at(0)))
+        for i in range(self.cells):
+            if self.dg[i] > 0.0:
+                self.r[i] = self.r[i] - self.mean[None] - self.apply_A(self.x, i)
+                self.note_max(ti.abs(self.r[i]))
 
     @ti.func
     def iterate(self):
         """One preconditioned CG iteration; leaves max |r| in maxr."""
         self.precondition()
-        self.dot(self.r[0], self.z[0])
+        self.dot(self.r, self.z)
         for _ in range(1):
             rz_new = ti.cast(self.dot_out[None], float)
-            b = 0.0
+            beta = 0.0
             if self.rz[None] > 0.0:
-                b = rz_new / self.rz[None]
-            self.beta[None] = b
+                beta = rz_new / self.rz[None]
+            self.beta[None] = beta
             self.rz[None] = rz_new
-        ti.loop_config(serialize=ti.static(self.serial[0]))
-        for I in ti.grouped(ti.ndrange(*self.shapes[0])):
-            self.d[I] = self.z[0][I] + self.beta[None] * self.d[I]
-        ti.loop_config(serialize=ti.static(self.serial[0]))
-        for I in ti.grouped(ti.ndrange(*self.shapes[0])):
-            self.q[I] = self.apply_A(0, self.d, I)
-        self.dot(self.d, self.q)
+        ti.loop_config(serialize=ti.static(self.serial_at(0)))
+        for i in range(self.cells):
+            self.d[i] = self.z[i] + self.beta[None] * self.d[i]
+        self.matvec_dot()
         for _ in range(1):
-            a = 0.0
+            alpha = 0.0
             if self.dot_out[None] > 0.0:
-                a = ti.cast(self.rz[None] / self.dot_out[None], float)
-            self.alpha[None] = a
-        ti.loop_config(serialize=ti.static(self.serial[0]))
-        for I in ti.grouped(ti.ndrange(*self.shapes[0])):
-            self.phi[I] += self.alpha[None] * self.d[I]
-            self.r[0][I] -= self.alpha[None] * self.q[I]
-        self.max_residual()
+                alpha = ti.cast(self.rz[None] / self.dot_out[None], float)
+            self.alpha[None] = alpha
+            self.maxr[None] = 0.0
+        ti.loop_config(serialize=ti.static(self.serial_at(0)))
+        for i in range(self.cells):
+            self.x[i] += self.alpha[None] * self.d[i]
+            self.r[i] -= self.alpha[None] * self.q[i]
+            self.note_max(ti.abs(self.r[i]))
+
+    @ti.func
+    def finish(self):
+        ti.loop_config(serialize=ti.static(self.serial_at(0)))
+        for i in range(self.cells):
+            self.phi[self.cell[i]] = self.x[i]
+
+    # ---- the two launch strategies -----------------------------------------------------------------
+    @ti.kernel
+    def _one_launch(self, tol: float, cap: ti.i32) -> ti.i32:
+        it = 0
+        ti.loop_config(serialize=True)
+        for _ in range(1):
+            self.begin()
+            while it < cap and self.maxr[None] > tol:
+                self.iterate()
+                it += 1
+            self.finish()
+        return it
 
     @ti.kernel
     def _begin(self):
@@ -374,13 +405,23 @@ class Pressure:
     def _iterate(self):
         self.iterate()
 
+    @ti.kernel
+    def _finish(self):
+        self.finish()
+
     def solve(self) -> int:
-        """phi with max |A phi + div| <= tolerance (or max_iterations); returns iterations."""
-        if self.small:
-            return int(self.one_launch.solve(self.tolerance, self.max_iterations))
+        """phi with max |A phi + div| <= tolerance (or max_iterations); returns the iterations."""
+        if self.one:
+            return int(self._one_launch(self.tolerance, self.max_iterations))
         self._begin()
         n = 0
         while n < self.max_iterations and self.maxr[None] > self.tolerance:
             self._iterate()
             n += 1
+        self._finish()
         return n
+
+    def final_residual(self) -> tuple:
+        """(r, fluid) of the last solve as row-major arrays over the grid: r = -div - A phi (the
+        divergence the projection leaves), fluid = the cells the solve covers."""
+        return self.r.to_numpy()[self.order], self.dg.to_numpy()[self.order] > 0.0

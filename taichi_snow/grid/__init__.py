@@ -6,7 +6,9 @@ of the air interface (air/base.py).
 - fluid.py: the solver's step (advection, viscosity, walls, pressure projection);
 - mac.py: the staggered layout, interpolation stencils, divergence and gradients;
 - advect.py: semi-Lagrangian and MacCormack advection;
-- pressure.py and pressure_small.py: the MGPCG pressure solve (many launches, and one launch for small grids);
+- pressure.py: the MGPCG pressure solve, written once with two launch strategies (one serial launch
+  for small grids on the CPU, host-iterated parallel kernels otherwise);
+- levels.py: its multigrid levels in flat arrays (colours, neighbours, parents, children);
 - coupling.py: the snow's reaction onto the faces (the transposed interpolation);
 - turbulence.py: the Smagorinsky eddy diffusivity and the flakes' random walk in it.
 """

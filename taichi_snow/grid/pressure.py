@@ -72,6 +72,7 @@ class Pressure:
         lay = flat_layout(self.shapes, fluid.periodic)
         self.order = lay["order"]        # flat[order]: a row-major array over the grid
         n = int(lay["off"][-1])
+        # host-iterated: the levels whose loops run serially (small, or red-black does not hold there)
         self.serial = [runtime.serial(int(np.prod(s)), 20.0) or not c for s, c in zip(self.shapes, lay["colourable"])]
         self.chunk_len = -(-self.cells // CHUNKS)
         F, V = runtime.field, runtime.vector

@@ -78,7 +78,7 @@ class MatrixFree:
 
     @ti.kernel
     def finish(self):
-        """phi = x; the largest |b - A x| over active cells (b = r[0])."""
+        """phi = x; the largest |b - A x| over active cells (b = r, set by _begin)."""
         for i in range(self.p.cells):
             self.p.phi[self.p.cell[i]] = self.x[i]
         for i in range(self.p.cells):

@@ -62,12 +62,6 @@ def test_substeps_bounded(tmp_path):
     assert err.reason == f"must be <= {limits.MAX_SUBSTEPS}, got {limits.MAX_SUBSTEPS + 1}"
 
 
-def test_the_bounds_agree_with_the_engine():
-    from taichi_snow import config, simulation
-    assert limits.MAX_SUBSTEPS == simulation.MAX_SUBSTEPS
-    assert limits.MAX_CHUNKS >= config.CHUNKS     # the per-chunk sums' rows are counted for every chunk
-
-
 def test_the_estimate_is_on_the_high_side_of_what_was_measured():
     # README "Speed": 52 bytes per extra flake (peak RSS growth, f32); the estimate counts f64 and NumPy
     assert limits.SNOW_BYTES >= 52
@@ -75,7 +69,7 @@ def test_the_estimate_is_on_the_high_side_of_what_was_measured():
     flakes = limits.scene_estimate(Scene.from_dict({"name": "seed", "snow": {"count": 1_000_000}}))
     assert flakes["snow.count"] - seed["snow.count"] == 999_000 * limits.SNOW_BYTES
     assert flakes["domain.cells"] == seed["domain.cells"] == 13 * 8 * 13 * (
-        limits.AIR_BYTES + limits.MAX_CHUNKS * limits.FREE_CHUNK_BYTES)
+        limits.AIR_BYTES + limits.CHUNKS * limits.FREE_CHUNK_BYTES)
     # (64, 32, 64) air + 1M flakes peaked at 417 MB RSS, Taichi's runtime included (README, "Speed")
     big = limits.scene_estimate(Scene.from_dict({"name": "big", "domain": {"cells": [64, 32, 64]},
                                                  "snow": {"count": 1_000_000}}))
@@ -88,7 +82,7 @@ def test_buildings_and_movers_count_as_air():
     more = limits.scene_estimate(Scene.from_dict({
         "name": "b", "buildings": [{"box": {"min": [24, 0, 16], "max": [28, 20, 36]}}],
         "movers": [{"path": [[0, 12, 26], [52, 12, 26]], "speed": 8, "radius": 4}]}))
-    per_air = limits.AIR_BYTES + limits.MAX_CHUNKS * limits.FREE_CHUNK_BYTES
+    per_air = limits.AIR_BYTES + limits.CHUNKS * limits.FREE_CHUNK_BYTES
     assert more["domain.cells"] - base["domain.cells"] == (1 * 5 * 5 + 3 ** 3) * per_air
     assert limits.box_particles([24, 0, 16], [28, 20, 36], 4.0) == 25
     assert limits.grid_cells((52, 32, 52), 8.0, (True, False, True)) == 6 * 4 * 6
@@ -164,8 +158,6 @@ def test_the_grid_is_counted_per_cell_instead_of_the_air_particles():
     # 3 faces x 3 copies + pressure, divergence, r, z, d, q + multigrid + solid + solid velocity = 20 floats
     assert limits.GRID_FLOATS_PER_CELL >= 3 * 3 + 2 + 4 + 1 + 1 + 3
     assert limits.GRID_CELL_BYTES == limits.GRID_FLOATS_PER_CELL * limits.FLOAT
-    from taichi_snow import config
-    assert limits.MAX_CHUNKS >= config.CHUNKS           # the reaction's sums have a row per chunk
 
 
 @pytest.mark.parametrize("size, cell, shape", [
@@ -229,7 +221,7 @@ def test_the_grid_faces_stay_within_32_bit_indices(monkeypatch):
                                  f"{limits.MAX_CELLS} the kernels can index (32-bit)")
     with pytest.raises(SceneError) as info:      # the reaction's sums: a row of faces per chunk
         Scene.from_dict({"name": "big", "air": {"model": "grid", "cell": 0.1}})
-    rows = limits.MAX_CHUNKS * limits.grid_faces((520, 320, 520), (True, False, True))
+    rows = limits.CHUNKS * limits.grid_faces((520, 320, 520), (True, False, True))
     assert info.value.reason == (f"{rows} grid face sums (520 x 320 x 520 cells, 16 rows) is more than the "
                                  f"{limits.MAX_CELLS} the kernels can index (32-bit)")
     assert Scene.from_dict({"name": "big", "air": {"model": "grid", "cell": 0.1}, "snow": {"reaction": 0}})
@@ -288,5 +280,5 @@ def test_the_grid_estimate_is_on_the_high_side_of_the_fields_a_grid_simulation_m
     assert 20 * 8 * cells < grid <= cells * limits.GRID_CELL_BYTES, grid / cells / 8
     faces = limits.grid_faces((32, 16, 32), (True, False, True))
     sums = [shape for _, shape in made if len(shape) == 2 and shape[1] == faces]      # the reaction's sums
-    assert len(sums) == 1 and 1 <= sums[0][0] <= limits.MAX_CHUNKS
+    assert len(sums) == 1 and 1 <= sums[0][0] <= limits.CHUNKS
     assert sum(b for b, _ in made) <= sum(limits.scene_estimate(scene).values())

@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 
 from conftest import ROOT, fresh_taichi
-from taichi_snow import Scene, Simulation, config
+from taichi_snow import Scene, Simulation, limits
 from taichi_snow.physics import scene_sigma
 from taichi_snow.snow import SORT_EVERY
 
@@ -85,7 +85,7 @@ print(json.dumps({"hash": h.hexdigest(), "chunks": [sim.air.shares.chunks, sim.s
 
 
 def test_one_two_and_eight_threads_give_the_same_bytes():
-    """The per-chunk sums (repulsion partner shares, reaction) are cut into config.CHUNKS runs
+    """The per-chunk sums (repulsion partner shares, reaction) are cut into limits.CHUNKS runs
     whatever the machine, so the float sums are added in the same order on any thread count."""
     scene = json.loads(json.dumps(EVERYTHING))
     scene["time"]["integrator"] = "stable"
@@ -96,7 +96,7 @@ def test_one_two_and_eight_threads_give_the_same_bytes():
                            cwd=ROOT, capture_output=True, text=True, timeout=600)
         assert r.returncode == 0, r.stderr[-3000:]
         outs.append(json.loads(r.stdout.strip().splitlines()[-1]))
-    assert all(o["chunks"] == [config.CHUNKS, config.CHUNKS] for o in outs)   # the chunked path ran
+    assert all(o["chunks"] == [limits.CHUNKS, limits.CHUNKS] for o in outs)   # the chunked path ran
     assert outs[0]["respawned"][0] > 0 and outs[0]["respawned"][1] > 0
     assert outs[0]["hash"] == outs[1]["hash"] == outs[2]["hash"]
 

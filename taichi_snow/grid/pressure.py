@@ -42,9 +42,9 @@ import numpy as np
 import taichi as ti
 
 from .. import runtime
+from ..limits import CHUNKS   # fixed runs of the host-iterated dot products, as the other per-chunk sums
 from .levels import flat_layout, level_shapes
 
-CHUNKS = 16             # fixed runs of the host-iterated dot products (config.CHUNKS's idea)
 SMALL_CELLS = 1 << 20   # at most this many cells (CPU): the whole solve in one serial launch
 SMOOTH = 2              # red-black sweeps before and after the coarse correction
 BOTTOM_SWEEPS = 24      # red-black sweeps on the coarsest level

@@ -10,8 +10,8 @@ import taichi as ti
 
 from . import backends
 
-ARCHS = {name: getattr(ti, name) for name in backends.ARCHS}
-PRECISIONS = {name: getattr(ti, name) for name in backends.PRECISIONS}
+TI_ARCH = {name: getattr(ti, name) for name in backends.ARCHS}             # Taichi's arch of each name
+TI_PRECISION = {name: getattr(ti, name) for name in backends.PRECISIONS}
 
 _current = None  # (arch, precision, threads) of the live Taichi runtime
 
@@ -25,9 +25,9 @@ def ensure(arch: str = "cpu", precision: str = "f32", threads=None) -> None:
     precision or threads must not use Simulations built under the old runtime.
     """
     global _current
-    if arch not in ARCHS:
-        raise ValueError(f"unknown arch {arch!r}; choose from {', '.join(ARCHS)}")
-    if precision not in PRECISIONS:
+    if arch not in TI_ARCH:
+        raise ValueError(f"unknown arch {arch!r}; choose from {', '.join(backends.ARCHS)}")
+    if precision not in TI_PRECISION:
         raise ValueError(f"unknown precision {precision!r}; choose f32 or f64")
     if threads is not None and (int(threads) != threads or threads < 1):
         raise ValueError(f"threads must be a whole number >= 1, not {threads!r}")
@@ -41,8 +41,8 @@ def ensure(arch: str = "cpu", precision: str = "f32", threads=None) -> None:
     extra = {} if threads is None else {"cpu_max_num_threads": int(threads)}
     with contextlib.redirect_stdout(sys.stderr):  # ti.init prints the arch on stdout
         ti.init(
-            arch=ARCHS[arch],
-            default_fp=PRECISIONS[precision],
+            arch=TI_ARCH[arch],
+            default_fp=TI_PRECISION[precision],
             offline_cache=True,
             debug=os.environ.get("TAICHI_SNOW_DEBUG") == "1",
             log_level=ti.WARN,

@@ -126,3 +126,23 @@ def test_the_check_would_catch_a_branch():
     assert _asks_which_model(ast.parse("if scene.air.model == 'grid':\n    pass\n")) == [1]
     assert _asks_which_model(ast.parse("x = GridAir(scene)\n")) == [1]
     assert _asks_which_model(ast.parse("if cfg.on_grid:\n    pass\n")) == [1]
+
+
+def test_the_flake_reads_as_the_model():
+    """Snow.flake is a short composition of the named steps, in the model's order, with no feature
+    switch of its own (the ti.static switches sit inside the steps)."""
+    src = (ROOT / "taichi_snow" / "snow.py").read_text()
+    cls = next(n for n in ast.parse(src).body if isinstance(n, ast.ClassDef) and n.name == "Snow")
+    flake = next(n for n in cls.body if isinstance(n, ast.FunctionDef) and n.name == "flake")
+    calls = [n.func.attr for n in ast.walk(flake) if isinstance(n, ast.Call) and isinstance(n.func, ast.Attribute)]
+    steps = ["sample", "drag", "deposit", "displace", "move", "collide", "land", "respawn"]
+    assert [c for c in calls if c in steps] == steps
+    assert "static" not in calls
+    assert flake.end_lineno - flake.lineno < 20
+    for name in steps[1:]:
+        if name in ("sample", "deposit", "displace"):
+            continue
+        doc = ast.get_docstring(next(n for n in cls.body if isinstance(n, ast.FunctionDef) and n.name == name))
+        assert doc, name
+    assert "(2.11)" in ast.get_docstring(next(n for n in cls.body if getattr(n, "name", "") == "drag"))
+    assert "(2.12)" in ast.get_docstring(next(n for n in cls.body if getattr(n, "name", "") == "move"))

@@ -67,3 +67,22 @@ def test_the_readmes_layout_is_the_map_of_the_folders():
     folders = {p.name for p in ROOT.iterdir() if p.is_dir() and not p.name.startswith(".") and
                not p.name.endswith(".egg-info") and p.name not in ("build", "out", "__pycache__")}
     assert folders - {name for base, name in named if base == ROOT} == set()
+
+
+def test_each_physical_constant_and_list_is_declared_once():
+    """Gravity, the air's density, von Karman's constant, the lists of air models, schemes and backends
+    and the substep and chunk limits: one assignment each in the package."""
+    once = {"GRAVITY": "physics.py", "RHO_AIR": "physics.py", "KAPPA": "physics.py", "NEIGHBOURS": "physics.py",
+            "ADVECTIONS": "scene/schema.py", "ARCHS": "backends.py", "MAX_SUBSTEPS": "limits.py", "CHUNKS": "limits.py",
+            "MODELS": "air/__init__.py", "SEED_SCENES": "data/__init__.py"}
+    where = {name: [] for name in once}
+    literals = []
+    for p in PKG.rglob("*.py"):
+        text = p.read_text()
+        for name in once:
+            if re.search(rf"^{name} = ", text, re.M):
+                where[name].append(str(p.relative_to(PKG)))
+        if p.name != "physics.py" and re.search(r"(?<![\d.])9\.81(?!\d)", text):
+            literals.append(str(p.relative_to(PKG)))
+    assert where == {name: [f] for name, f in once.items()}
+    assert literals == []

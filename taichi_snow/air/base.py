@@ -15,7 +15,7 @@ For the flake (ti.funcs, called once per flake and substep from snow.Snow.flake)
     back to the air (the particle air sums it over the same pairs inside `sample` instead).
   - `solid_at(p, s) -> bool`: whether a flake that moved to p collides with a solid (a building,
     a wall, a mover), as this air sees the solids.
-  - `displace(i, p, sub, dt)`: the flake's displacement by the air's unresolved eddies (zero
+  - `displace(i, p, sub, dt)`: the flake at p moved by the air's unresolved eddies (p itself
     unless `disperses`).
 For the cover's erosion:
   - `near_wind(p)`: the horizontal wind speed at p, over the snow's surface (a ti.func);
@@ -82,7 +82,7 @@ class AirModel:
 
     @ti.func
     def displace(self, i, p, sub, dt):
-        return ti.Vector([0.0, 0.0, 0.0])
+        return p
 
     def couple(self, snow):
         self.snow = snow

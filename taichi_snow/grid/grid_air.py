@@ -223,11 +223,11 @@ class GridAir(AirModel):
 
     @ti.func
     def displace(self, i, p, sub, dt):
-        """A flake's random displacement by the unresolved eddies (grid/turbulence.py)."""
-        d = ti.Vector([0.0, 0.0, 0.0])
+        """The flake at p moved by its random walk in the unresolved eddies (grid/turbulence.py)."""
+        q = p
         if ti.static(self.disperses):
-            d = self.dispersion.dispersal(p, uniform3(self.snow.id[i], sub, 2, self.seed), dt)
-        return d
+            q = p + self.dispersion.dispersal(p, uniform3(self.snow.id[i], sub, 2, self.seed), dt)
+        return q
 
     # -- the cover's side (cover/erosion.py) ------------------------------------------------------
     @ti.func

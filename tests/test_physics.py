@@ -262,10 +262,10 @@ def test_features_are_only_what_the_scene_uses(scene_path):
     calm = Simulation(Scene.load(scene_path("calm")))
     for f in ("reaction", "buildings", "movers", "local_wind", "gusts", "walls"):
         assert f not in calm.features
-    assert calm.movers is None and calm.snow.sums is None   # not allocated
+    assert calm.air.movers is None and calm.snow.sums is None   # not allocated
     building = Simulation(Scene.load(scene_path("building")))
     assert {"buildings", "collision", "reaction", "global_wind"} <= set(building.features)
-    assert building.movers is None
+    assert building.air.movers is None
 
 
 def test_reaction_sums_agree_between_cpu_chunks_and_gpu_atomics(scene_path, monkeypatch):

@@ -164,19 +164,17 @@ def _summary(scene) -> str:
     lay = layout.build(scene)
     c = lay.counts()
     d = scene.domain
-    from . import config
+    from . import air as air_models, config
     feats = config.features(scene, lay)
+    model = air_models.spec(scene.air.model)      # its own line of the summary
     size = " x ".join(f"{s:g}" for s in d.size)
     return "\n".join([
         f"scene: {scene.name}  ({scene.source})",
         f"  {scene.description}" if scene.description else "  (no description)",
         f"domain: {size} m, cells {list(d.cells)}, spacing {d.spacing:g} m, sides {d.sides}, "
-        f"fixed layers {list(d.fixed_layers) or 'none'}"
-        + (" (unused on the grid: its top and bottom are always walls)" if scene.air.model == "grid" else ""),
+        f"fixed layers {list(d.fixed_layers) or 'none'}" + model.LAYERS_NOTE,
         f"time: dt {scene.time.dt:g} s x {scene.time.substeps} substeps, integrator {scene.time.integrator}",
-        _grid_summary(scene) if scene.air.model == "grid" else
-        f"air particles: {sum(c.values())} (free {c['free']}, fixed {c['fixed']}, "
-        f"building {c['building']}, mover {c['mover']})",
+        model.summary(scene, c),
         f"snow particles: {scene.snow.count}",
         f"features: {', '.join(feats)}",
     ] + _terrain_summary(scene))
@@ -194,24 +192,6 @@ def _terrain_summary(scene) -> list:
     heights, _ = terrain.read_heightmap(t.heightmap, t.height)     # read and checked by Scene.load
     return [f"terrain: heightmap {t.heightmap}, white = {t.height:g} m"] + terrain.describe(heights.shape,
                                                                                            scene.domain.size)
-
-
-def _grid_summary(scene) -> str:
-    """The grid air's line of `check`: its shape, cell sizes and solver settings."""
-    from .limits import grid_shape
-    a = scene.air
-    size = scene.domain.size
-    shape = grid_shape(size, a.cell or scene.domain.spacing)
-    h = " x ".join(f"{s / n:.4g}" for s, n in zip(size, shape))
-    line = (f"air: grid {shape[0]} x {shape[1]} x {shape[2]} = {math.prod(shape)} cells of {h} m "
-            f"(air.cell {a.cell or scene.domain.spacing:g} m{'' if a.cell else ' = domain.spacing'}), "
-            f"{a.advection}, {a.slip} slip on solids, kinematic viscosity {a.kinematic_viscosity:g} m^2/s, "
-            f"pressure to max |div u| <= {a.tolerance:g} 1/s in at most {a.max_iterations} iterations")
-    flat = [axis for axis, n in zip("xyz", shape) if n == 1]
-    if flat:
-        line += (f"\n  one cell along {', '.join(flat)}: air.cell is about as coarse as the domain there, so the "
-                 f"wind cannot vary along {'that axis' if len(flat) == 1 else 'those axes'}")
-    return line
 
 
 def cmd_check(args) -> int:
@@ -401,7 +381,7 @@ def cmd_simulate(args) -> int:
         print(f"  snow mean velocity ({v[0]:+.3f}, {v[1]:+.3f}, {v[2]:+.3f}) m/s, respawned "
               f"{stats['snow_respawned_ground']} at the ground, {stats['snow_respawned_collision']} by collision")
         print(f"  air max speed {stats['air_max_speed']:.3f} m/s, finite {stats['finite']}")
-        if stats.get("air_model") == "grid":
+        if "grid_cells" in stats:          # the grid air's own stats
             print(f"  grid {' x '.join(str(n) for n in stats['grid_cells'])}: divergence max "
                   f"{stats['divergence_max']:.3g}, rms {stats['divergence_rms']:.3g} 1/s after projection, "
                   f"{stats['pressure_iterations']:.1f} pressure iterations per solve")

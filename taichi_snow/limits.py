@@ -108,52 +108,25 @@ def estimate(cells, spacing, sides="periodic", air_model="particles", air_reach=
     "snow.reach": the snow's two grids, "air.cell": the grid air's cells}. ``extra_air`` counts
     building and mover particles; ``air_cell`` is the grid's cell (None: ``spacing``) and
     ``reaction`` alpha_b (the grid keeps the reaction's sums only when it and the snow are not 0)."""
-    size = [c * spacing for c in cells]
-    periodic = (sides == "periodic", False, sides == "periodic")
-    cd = 0.5 * spacing if collision_distance is None else collision_distance
-    query = max(snow_reach * spacing, cd)
+    from . import air as air_models
     parts = {"snow.count": snow_count * SNOW_BYTES, "domain.cells": 0, "air.reach": 0, "snow.reach": 0,
              "air.cell": 0}
-    if air_model == "grid":
-        shape = grid_shape(size, air_cell or spacing)
-        parts["air.cell"] = math.prod(shape) * GRID_CELL_BYTES
-        if reaction > 0 and snow_count > 0:
-            parts["air.cell"] += grid_faces(shape, periodic) * GRID_REACTION_FACE_BYTES
-        if snow_count > 1:   # the flakes are sorted by the grid's cells (binning.Grid at min(h))
-            parts["air.cell"] += grid_cells(size, min(s / n for s, n in zip(size, shape)), periodic) * CELL_BYTES
-    if air_model == "particles":
-        n_air = math.prod(cells) + extra_air
-        parts["domain.cells"] = n_air * (AIR_BYTES + CHUNKS * FREE_CHUNK_BYTES)
-        parts["air.reach"] = grid_cells(size, air_reach * spacing, periodic) * CELL_BYTES
-        parts["snow.reach"] = 2 * grid_cells(size, query, periodic) * CELL_BYTES  # air.fine and the snow's
+    parts.update(air_models.spec(air_model).estimate(
+        cells=cells, spacing=spacing, sides=sides, air_reach=air_reach, snow_count=snow_count,
+        snow_reach=snow_reach, collision_distance=collision_distance, extra_air=extra_air, air_cell=air_cell,
+        reaction=reaction))      # the air model's own (its package)
     return parts
 
 
 def counts(cells, spacing, sides="periodic", air_model="particles", air_reach=2.0, snow_count=1000,
            snow_reach=1.0, collision_distance=None, extra_air=0, air_cell=None, reaction=0.0) -> dict:
     """The counts the kernels index with 32-bit ints, for ``check``: {key: (n, bound, what)}."""
+    from . import air as air_models
     out = {"snow.count": (snow_count, MAX_PARTICLES, "flakes")}
-    if air_model == "grid":
-        cell = air_cell or spacing
-        shape = grid_shape([c * spacing for c in cells], cell)
-        a = max(range(3), key=lambda i: shape[i])
-        if shape[a] > MAX_GRID_AXIS:    # the per-axis bound first: it names the axis
-            out["air.cell"] = (shape[a], MAX_GRID_AXIS, f"grid cells along {'xyz'[a]} ({cells[a] * spacing:g} m "
-                               f"/ {cell:g} m per cell)", f"the {MAX_GRID_AXIS} a grid axis may have")
-        else:   # the reaction's sums index (chunk, face) as one 32-bit number
-            rows = CHUNKS if reaction > 0 and snow_count > 0 else 1
-            faces = grid_faces(shape, (sides == "periodic", False, sides == "periodic"))
-            out["air.cell"] = (rows * faces, MAX_CELLS, f"grid {'face sums' if rows > 1 else 'faces'} ("
-                               f"{' x '.join(str(n) for n in shape)} cells{f', {rows} rows' if rows > 1 else ''})")
-    if air_model == "particles":
-        size = [c * spacing for c in cells]
-        periodic = (sides == "periodic", False, sides == "periodic")
-        cd = 0.5 * spacing if collision_distance is None else collision_distance
-        out["domain.cells"] = (math.prod(cells) + extra_air, MAX_PARTICLES, "air particles")
-        out["air.reach"] = (grid_cells(size, air_reach * spacing, periodic), MAX_CELLS,
-                            "grid cells (air.reach * domain.spacing per cell)")
-        out["snow.reach"] = (grid_cells(size, max(snow_reach * spacing, cd), periodic), MAX_CELLS,
-                             "grid cells (snow.reach * domain.spacing per cell)")
+    out.update(air_models.spec(air_model).counts(
+        cells=cells, spacing=spacing, sides=sides, air_reach=air_reach, snow_count=snow_count,
+        snow_reach=snow_reach, collision_distance=collision_distance, extra_air=extra_air, air_cell=air_cell,
+        reaction=reaction))      # the air model's own (its package)
     return out
 
 

@@ -11,7 +11,7 @@ from taichi_snow import Scene, Simulation, air
 from taichi_snow.air.base import AirModel
 
 # what the rest of the project calls on an air (air/base.py's contract); classmethods first
-SPEC = ("configure", "feature_tags", "speed_scales")     # the package's Taichi-free side
+SPEC = ("configure", "feature_tags", "speed_scales", "estimate", "counts", "summary")   # the package's Taichi-free side
 CLASS_MEMBERS = ("build",)
 MEMBERS = ("sample", "deposit", "solid_at", "displace", "near_wind", "couple", "phases", "reaction_phases",
            "substeps", "max_speed", "snapshot", "stats", "fields", "particles", "watched_faces", "describe",
@@ -86,7 +86,7 @@ def test_every_model_runs_the_building_scene_and_reports_the_same_keys(name):
 
 # The modules outside the air models, whose code must not branch on which model runs (they may name
 # a model to choose one: the command line's --air, the presets, the benches, the window's buttons).
-NEUTRAL = ("snow.py", "simulation.py", "step.py", "watchdog.py", "config.py", "cover", "geometry",
+NEUTRAL = ("snow.py", "simulation.py", "step.py", "watchdog.py", "config.py", "limits.py", "layout.py", "cover", "geometry",
            "render/canvas.py", "render/canvas_cover.py", "render/canvas_overlays.py", "render/canvas_solids.py",
            "render/ggui.py", "render/drawables.py", "render/wind_arrows.py", "render/cover_shape.py", "render/run.py")
 MODEL_NAMES = {"particles", "grid", "none"}

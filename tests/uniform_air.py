@@ -59,3 +59,16 @@ class UniformAir(AirModel):
     def near_wind(self, p):
         u = self.u[None]
         return ti.sqrt(u[0] * u[0] + u[2] * u[2])
+
+
+def estimate(**_):
+    return {}
+
+
+def counts(**_):
+    return {}
+LAYERS_NOTE = ""
+
+
+def summary(scene, counts):
+    return "air: a uniform wind"

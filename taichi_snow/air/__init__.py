@@ -2,7 +2,9 @@
 
 An air model is a package, chosen by the scene's `air.model`. `MODELS` maps each name to it; the
 package's own `__init__` holds its Taichi-free side (`configure`: the step's flags; `feature_tags`;
-`speed_scales`: the speeds it sets, for the watchdog's bound) and names its implementation, an
+`speed_scales`: the speeds it sets, for the watchdog's bound; `estimate` and `counts`: its memory
+and 32-bit counts, for the scene's limits; `summary` and `LAYERS_NOTE`: its lines of `taichi-snow
+check`; `LATTICE`: whether it starts on the air lattice) and names its implementation, an
 `AirModel` (base.py) made by `build`. Adding a model is its own package plus one line here (or a
 call to `register`): nothing else in the project asks which model runs.
 

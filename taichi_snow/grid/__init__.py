@@ -32,3 +32,57 @@ def feature_tags(scene) -> list:
 
 def speed_scales(scene, alpha=None) -> dict:
     return {}
+
+
+def estimate(cells, spacing, sides, snow_count, air_cell, reaction, **_) -> dict:
+    """Bytes of the grid's fields (limits.estimate): its cells, the reaction's per-chunk sums over the
+    faces, and the flakes' sort bins at the grid's cell."""
+    import math
+
+    from ..limits import CELL_BYTES, GRID_CELL_BYTES, GRID_REACTION_FACE_BYTES, grid_cells, grid_faces, grid_shape
+    size = [c * spacing for c in cells]
+    periodic = (sides == "periodic", False, sides == "periodic")
+    shape = grid_shape(size, air_cell or spacing)
+    out = math.prod(shape) * GRID_CELL_BYTES
+    if reaction > 0 and snow_count > 0:
+        out += grid_faces(shape, periodic) * GRID_REACTION_FACE_BYTES
+    if snow_count > 1:   # the flakes are sorted by the grid's cells (bins.Bins at min(h))
+        out += grid_cells(size, min(s / n for s, n in zip(size, shape)), periodic) * CELL_BYTES
+    return {"air.cell": out}
+
+
+def counts(cells, spacing, sides, snow_count, air_cell, reaction, **_) -> dict:
+    """The counts its kernels index with 32-bit ints (limits.counts): cells per axis, then the faces'
+    sums, which index (chunk, face) as one 32-bit number."""
+    from ..limits import CHUNKS, MAX_CELLS, MAX_GRID_AXIS, grid_faces, grid_shape
+    cell = air_cell or spacing
+    shape = grid_shape([c * spacing for c in cells], cell)
+    a = max(range(3), key=lambda i: shape[i])
+    if shape[a] > MAX_GRID_AXIS:    # the per-axis bound first: it names the axis
+        return {"air.cell": (shape[a], MAX_GRID_AXIS, f"grid cells along {'xyz'[a]} ({cells[a] * spacing:g} m "
+                             f"/ {cell:g} m per cell)", f"the {MAX_GRID_AXIS} a grid axis may have")}
+    rows = CHUNKS if reaction > 0 and snow_count > 0 else 1
+    faces = grid_faces(shape, (sides == "periodic", False, sides == "periodic"))
+    return {"air.cell": (rows * faces, MAX_CELLS, f"grid {'face sums' if rows > 1 else 'faces'} ("
+                         f"{' x '.join(str(n) for n in shape)} cells{f', {rows} rows' if rows > 1 else ''})")}
+LAYERS_NOTE = " (unused on the grid: its top and bottom are always walls)"   # what `check` adds
+
+
+def summary(scene, counts) -> str:
+    """The grid air's line of `taichi-snow check`: its shape, cell sizes and solver settings."""
+    import math
+
+    from ..limits import grid_shape
+    a = scene.air
+    size = scene.domain.size
+    shape = grid_shape(size, a.cell or scene.domain.spacing)
+    h = " x ".join(f"{s / n:.4g}" for s, n in zip(size, shape))
+    line = (f"air: grid {shape[0]} x {shape[1]} x {shape[2]} = {math.prod(shape)} cells of {h} m "
+            f"(air.cell {a.cell or scene.domain.spacing:g} m{'' if a.cell else ' = domain.spacing'}), "
+            f"{a.advection}, {a.slip} slip on solids, kinematic viscosity {a.kinematic_viscosity:g} m^2/s, "
+            f"pressure to max |div u| <= {a.tolerance:g} 1/s in at most {a.max_iterations} iterations")
+    flat = [axis for axis, n in zip("xyz", shape) if n == 1]
+    if flat:
+        line += (f"\n  one cell along {', '.join(flat)}: air.cell is about as coarse as the domain there, so the "
+                 f"wind cannot vary along {'that axis' if len(flat) == 1 else 'those axes'}")
+    return line

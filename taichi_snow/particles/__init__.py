@@ -36,3 +36,37 @@ def speed_scales(scene, alpha=None) -> dict:
     from ..physics import NEIGHBOURS
     alpha = scene.air.repulsion if alpha is None else float(alpha)
     return {"air waves": math.sqrt(max(alpha, 0.0) * NEIGHBOURS) * float(scene.domain.spacing)}
+
+
+def estimate(cells, spacing, sides, air_reach, snow_count, snow_reach, collision_distance, extra_air, **_) -> dict:
+    """Bytes of the particle air's fields (limits.estimate): its particles with their per-chunk sums, the
+    repulsion's bins and the snow's two bins."""
+    from ..limits import AIR_BYTES, CELL_BYTES, CHUNKS, FREE_CHUNK_BYTES, grid_cells
+    size = [c * spacing for c in cells]
+    periodic = (sides == "periodic", False, sides == "periodic")
+    cd = 0.5 * spacing if collision_distance is None else collision_distance
+    query = max(snow_reach * spacing, cd)
+    n_air = math.prod(cells) + extra_air
+    return {"domain.cells": n_air * (AIR_BYTES + CHUNKS * FREE_CHUNK_BYTES),
+            "air.reach": grid_cells(size, air_reach * spacing, periodic) * CELL_BYTES,
+            "snow.reach": 2 * grid_cells(size, query, periodic) * CELL_BYTES}   # the air's snow bins and the sort's
+
+
+def counts(cells, spacing, sides, air_reach, snow_reach, collision_distance, extra_air, **_) -> dict:
+    """The counts its kernels index with 32-bit ints (limits.counts)."""
+    from ..limits import MAX_CELLS, MAX_PARTICLES, grid_cells
+    size = [c * spacing for c in cells]
+    periodic = (sides == "periodic", False, sides == "periodic")
+    cd = 0.5 * spacing if collision_distance is None else collision_distance
+    return {"domain.cells": (math.prod(cells) + extra_air, MAX_PARTICLES, "air particles"),
+            "air.reach": (grid_cells(size, air_reach * spacing, periodic), MAX_CELLS,
+                          "grid cells (air.reach * domain.spacing per cell)"),
+            "snow.reach": (grid_cells(size, max(snow_reach * spacing, cd), periodic), MAX_CELLS,
+                           "grid cells (snow.reach * domain.spacing per cell)")}
+LAYERS_NOTE = ""                 # what `check` adds to the fixed layers
+
+
+def summary(scene, counts) -> str:
+    """The air's line of `taichi-snow check` (counts: layout.Layout.counts())."""
+    return (f"air particles: {sum(counts.values())} (free {counts['free']}, fixed {counts['fixed']}, "
+            f"building {counts['building']}, mover {counts['mover']})")

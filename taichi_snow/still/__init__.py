@@ -21,3 +21,18 @@ def feature_tags(scene) -> list:
 
 def speed_scales(scene, alpha=None) -> dict:
     return {}
+
+
+def estimate(**_) -> dict:
+    return {}
+
+
+def counts(**_) -> dict:
+    return {}
+LAYERS_NOTE = ""
+
+
+def summary(scene, counts) -> str:
+    """The air's line of `taichi-snow check` (counts: layout.Layout.counts())."""
+    return (f"air particles: {sum(counts.values())} (free {counts['free']}, fixed {counts['fixed']}, "
+            f"building {counts['building']}, mover {counts['mover']})")

@@ -3,9 +3,9 @@
 No Taichi and no NumPy arrays here: the estimate is arithmetic on the scene's numbers, so that a
 scene asking for petabytes is refused in a microsecond, with the key to blame.
 
-The estimate counts, per particle, the Taichi fields of air.py, snow.py and binning.py at f64
+The estimate counts, per particle, the Taichi fields of particles/particle_air.py, snow.py and bins.py at f64
 (a scene does not know its precision; f64 is the larger) plus the NumPy layout arrays that live
-beside them while the simulation is built (lattice.py), and 8 bytes per grid cell for each
+beside them while the simulation is built (layout.py), and 8 bytes per grid cell for each
 binning grid. It is deliberately on the high side: the measured steady growth is 52 bytes per
 flake at f32 (docs/performance.md), against SNOW_BYTES = 136 here. The grid air (`air.model: grid`)
 counts, instead of the air particles and their grids, GRID_CELL_BYTES per cell of its grid, the
@@ -47,7 +47,7 @@ CELL_BYTES = 2 * INT         # per grid cell: cell_count and cell_start
 GRID_FLOATS_PER_CELL = 46
 GRID_CELL_BYTES = GRID_FLOATS_PER_CELL * FLOAT   # 368 B (184 B at f32)
 # The snow's reaction on the grid (grid/coupling.py): per face, one float for each of the per-chunk
-# sums' rows (accumulate.ChunkSums(1, flakes, faces, chunks)), when the scene reacts.
+# sums' rows (chunk_sums.ChunkSums(1, flakes, faces, chunks)), when the scene reacts.
 GRID_REACTION_FACE_BYTES = CHUNKS * FLOAT
 MAX_GRID_AXIS = 4096         # cells per axis, whatever the other axes: a 32-bit index along any axis
                              # then never nears its bound (the total faces are bounded by MAX_CELLS)
@@ -71,7 +71,7 @@ def show_bytes(n: float) -> str:
 
 
 def grid_cells(size, cell_min: float, periodic) -> int:
-    """Cells of a binning grid over the box [0, size] (binning.Grid's formula)."""
+    """Cells of a binning grid over the box [0, size] (bins.Bins's formula)."""
     n = 1
     for s, p in zip(size, periodic):
         k = max(1, math.floor(s / cell_min + 1e-9))

@@ -5,7 +5,7 @@ The structure of the sources (how many, which type, which mode, gusts or not) is
 in with ti.static; a scene with no wind compiles to nothing. Their vectors live in a field,
 scaled by `strength`, so a UI can change them without a recompile.
 
-`accel` drives one air particle; `face_accel` drives one face of the grid air (grid/air.py),
+`accel` drives one air particle; `face_accel` drives one face of the grid air (grid/grid_air.py),
 where a global source acts on every fluid face at `fraction` of its strength (the same
 domain-mean forcing as on `fraction` of the particles) and a local one on the faces in its region.
 """

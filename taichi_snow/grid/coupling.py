@@ -8,7 +8,7 @@ with the same weights (the transposed interpolation), so air and snow exchange m
 
 (a flake's mass is alpha_b times one air particle's, rho_air spacing^3, as in the particle model;
 impulse landing on a wall or solid face goes to the solid, whose faces the next enforce resets).
-The sums are accumulate.ChunkSums over the faces: on the CPU per chunk of flakes, each chunk one
+The sums are chunk_sums.ChunkSums over the faces: on the CPU per chunk of flakes, each chunk one
 serial run writing its own row, the rows added in order (the same bytes on any thread count); on
 a GPU one row, by atomics.
 """

@@ -1,8 +1,7 @@
-"""Movers: bodies under outside control, following polylines at a set speed.
+"""The particle air's movers: bodies under outside control that follow their paths (paths.py).
 
-`Paths` holds only the polylines (`path_at`: point and velocity at a time); the grid air moves
-its solid spheres with it (grid/air.py). `Movers` adds the particle model's mover particles:
-air particles that feel no repulsion (seed 3.2.5) but push the free air and collide with snow.
+`Movers` extends `Paths` with the mover particles: air particles that feel no repulsion (seed 3.2.5)
+but push the free air and collide with snow, placed on their paths every substep.
 """
 import numpy as np
 import taichi as ti

@@ -37,6 +37,12 @@ class Layout:
                 "building": int(np.sum(k == 2)), "mover": int(np.sum(k == 3))}
 
 
+def counts_line(counts) -> str:
+    """A Layout.counts() as `taichi-snow check` prints it."""
+    return (f"air particles: {sum(counts.values())} (free {counts['free']}, fixed {counts['fixed']}, "
+            f"building {counts['building']}, mover {counts['mover']})")
+
+
 def _inside(points, lo, hi, pad=0.0):
     return np.all((points >= lo - pad) & (points <= hi + pad), axis=1)
 

@@ -79,6 +79,12 @@ def grid_cells(size, cell_min: float, periodic) -> int:
     return n
 
 
+def domain_box(cells, spacing, sides):
+    """The domain's size in metres and its periodic axes, from the domain's keys (no Scene needed)."""
+    p = sides == "periodic"
+    return [c * spacing for c in cells], (p, False, p)
+
+
 def grid_shape(size, cell: float) -> tuple:
     """Cells of the grid air along each axis: ``max(1, round(size_a / cell))`` (grid.fluid.grid_shape's
     formula, here without Taichi so a scene is checked before anything is built)."""

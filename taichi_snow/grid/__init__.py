@@ -39,9 +39,8 @@ def estimate(cells, spacing, sides, snow_count, air_cell, reaction, **_) -> dict
     faces, and the flakes' sort bins at the grid's cell."""
     import math
 
-    from ..limits import CELL_BYTES, GRID_CELL_BYTES, GRID_REACTION_FACE_BYTES, grid_cells, grid_faces, grid_shape
-    size = [c * spacing for c in cells]
-    periodic = (sides == "periodic", False, sides == "periodic")
+    from ..limits import CELL_BYTES, GRID_CELL_BYTES, GRID_REACTION_FACE_BYTES, domain_box, grid_cells, grid_faces, grid_shape
+    size, periodic = domain_box(cells, spacing, sides)
     shape = grid_shape(size, air_cell or spacing)
     out = math.prod(shape) * GRID_CELL_BYTES
     if reaction > 0 and snow_count > 0:
@@ -54,15 +53,16 @@ def estimate(cells, spacing, sides, snow_count, air_cell, reaction, **_) -> dict
 def counts(cells, spacing, sides, snow_count, air_cell, reaction, **_) -> dict:
     """The counts its kernels index with 32-bit ints (limits.counts): cells per axis, then the faces'
     sums, which index (chunk, face) as one 32-bit number."""
-    from ..limits import CHUNKS, MAX_CELLS, MAX_GRID_AXIS, grid_faces, grid_shape
+    from ..limits import CHUNKS, MAX_CELLS, MAX_GRID_AXIS, domain_box, grid_faces, grid_shape
     cell = air_cell or spacing
-    shape = grid_shape([c * spacing for c in cells], cell)
+    size, periodic = domain_box(cells, spacing, sides)
+    shape = grid_shape(size, cell)
     a = max(range(3), key=lambda i: shape[i])
     if shape[a] > MAX_GRID_AXIS:    # the per-axis bound first: it names the axis
         return {"air.cell": (shape[a], MAX_GRID_AXIS, f"grid cells along {'xyz'[a]} ({cells[a] * spacing:g} m "
                              f"/ {cell:g} m per cell)", f"the {MAX_GRID_AXIS} a grid axis may have")}
     rows = CHUNKS if reaction > 0 and snow_count > 0 else 1
-    faces = grid_faces(shape, (sides == "periodic", False, sides == "periodic"))
+    faces = grid_faces(shape, periodic)
     return {"air.cell": (rows * faces, MAX_CELLS, f"grid {'face sums' if rows > 1 else 'faces'} ("
                          f"{' x '.join(str(n) for n in shape)} cells{f', {rows} rows' if rows > 1 else ''})")}
 LAYERS_NOTE = " (unused on the grid: its top and bottom are always walls)"   # what `check` adds

@@ -41,9 +41,8 @@ def speed_scales(scene, alpha=None) -> dict:
 def estimate(cells, spacing, sides, air_reach, snow_count, snow_reach, collision_distance, extra_air, **_) -> dict:
     """Bytes of the particle air's fields (limits.estimate): its particles with their per-chunk sums, the
     repulsion's bins and the snow's two bins."""
-    from ..limits import AIR_BYTES, CELL_BYTES, CHUNKS, FREE_CHUNK_BYTES, grid_cells
-    size = [c * spacing for c in cells]
-    periodic = (sides == "periodic", False, sides == "periodic")
+    from ..limits import AIR_BYTES, CELL_BYTES, CHUNKS, FREE_CHUNK_BYTES, domain_box, grid_cells
+    size, periodic = domain_box(cells, spacing, sides)
     cd = 0.5 * spacing if collision_distance is None else collision_distance
     query = max(snow_reach * spacing, cd)
     n_air = math.prod(cells) + extra_air
@@ -54,9 +53,8 @@ def estimate(cells, spacing, sides, air_reach, snow_count, snow_reach, collision
 
 def counts(cells, spacing, sides, air_reach, snow_reach, collision_distance, extra_air, **_) -> dict:
     """The counts its kernels index with 32-bit ints (limits.counts)."""
-    from ..limits import MAX_CELLS, MAX_PARTICLES, grid_cells
-    size = [c * spacing for c in cells]
-    periodic = (sides == "periodic", False, sides == "periodic")
+    from ..limits import MAX_CELLS, MAX_PARTICLES, domain_box, grid_cells
+    size, periodic = domain_box(cells, spacing, sides)
     cd = 0.5 * spacing if collision_distance is None else collision_distance
     return {"domain.cells": (math.prod(cells) + extra_air, MAX_PARTICLES, "air particles"),
             "air.reach": (grid_cells(size, air_reach * spacing, periodic), MAX_CELLS,
@@ -67,6 +65,6 @@ LAYERS_NOTE = ""                 # what `check` adds to the fixed layers
 
 
 def summary(scene, counts) -> str:
-    """The air's line of `taichi-snow check` (counts: layout.Layout.counts())."""
-    return (f"air particles: {sum(counts.values())} (free {counts['free']}, fixed {counts['fixed']}, "
-            f"building {counts['building']}, mover {counts['mover']})")
+    """The air's line of `taichi-snow check`: the lattice's particles by kind (layout.counts_line)."""
+    from ..layout import counts_line
+    return counts_line(counts)

@@ -33,6 +33,6 @@ LAYERS_NOTE = ""
 
 
 def summary(scene, counts) -> str:
-    """The air's line of `taichi-snow check` (counts: layout.Layout.counts())."""
-    return (f"air particles: {sum(counts.values())} (free {counts['free']}, fixed {counts['fixed']}, "
-            f"building {counts['building']}, mover {counts['mover']})")
+    """The air's line of `taichi-snow check`: no air particles (layout.counts_line of zeros)."""
+    from ..layout import counts_line
+    return counts_line(counts)

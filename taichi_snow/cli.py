@@ -67,11 +67,11 @@ def load_scene(arg) -> Scene:
 
 
 def scene_for(args) -> Scene:
-    """The command's scene with ``--air`` applied: ``air.model`` set before the file is validated, so
-    the grid keys the scene does not set take their defaults and the grid's size is checked (limits.py)
-    with the file's lines, as if the file said so."""
-    model = getattr(args, "air_model", None)
-    return Scene.load(scene_file(args.scene), overrides={"air.model": model} if model else None)
+    """The command's scene with ``--air`` and ``--count`` applied: ``air.model`` and ``snow.count`` set
+    before the file is validated, so the grid keys the scene does not set take their defaults and the
+    scene's size is checked (limits.py) with the file's lines, as if the file said so."""
+    given = {"air.model": getattr(args, "air_model", None), "snow.count": getattr(args, "count", None)}
+    return Scene.load(scene_file(args.scene), overrides={k: v for k, v in given.items() if v is not None} or None)
 
 
 def _check_built_size(scene):
@@ -160,7 +160,13 @@ def _check_extras(args):
 
 # -- commands ----------------------------------------------------------------------------------
 def _summary(scene) -> str:
-    from . import layout
+    from . import layout, snowfall
+    solids = None
+    if scene.has_meshes or scene.terrain is not None:    # the surfaces the snow falls onto, as Simulation
+        from .geometry.solids import Solids
+        solids = Solids.build(scene)
+    mass = snowfall.describe(scene, solids)
+    scene = snowfall.resolve(scene, solids)
     lay = layout.build(scene)
     c = lay.counts()
     d = scene.domain
@@ -176,6 +182,7 @@ def _summary(scene) -> str:
         f"time: dt {scene.time.dt:g} s x {scene.time.substeps} substeps, integrator {scene.time.integrator}",
         model.summary(scene, c),
         f"snow particles: {scene.snow.count}",
+        mass,
         f"features: {', '.join(feats)}",
     ] + _terrain_summary(scene))
 
@@ -259,7 +266,7 @@ def _prepare(args):
 def _resume(args):
     from .simulation import Simulation
     for flag, name in (("--integrator", "integrator"), ("--quality", "quality"), ("--budget-ms", "budget_ms"),
-                       ("--seed", "seed"), ("--air", "air_model")):
+                       ("--seed", "seed"), ("--air", "air_model"), ("--count", "count")):
         if getattr(args, name, None) is not None:
             raise FlagError(flag, "cannot be combined with --resume (the checkpoint fixes the scene)")
     scene = load_scene(args.scene)
@@ -515,14 +522,17 @@ class _Parser(argparse.ArgumentParser):
         self.exit(EXIT_BAD_INPUT, f"{self.prog}: error: {message} (see {self.prog} --help)\n")
 
 
-def air_flag(q):
+def scene_flags(q):
+    """The flags that change the scene file's keys before it is validated (scene_for)."""
     from .scene import AIR_MODELS
     q.add_argument("--air", dest="air_model", choices=AIR_MODELS, help="override air.model; the grid's keys "
                    "keep the scene's values or their defaults (scenes/README.md, \"Air on a grid\")")
+    q.add_argument("--count", type=int, metavar="N", help="override snow.count: the flakes sample the snowfall, "
+                   "whose mass in the air stays the scene's unless it gives snow.reaction per flake")
 
 
 def tuning(q):
-    air_flag(q)
+    scene_flags(q)
     q.add_argument("--integrator", choices=["paper", "stable"], help="override time.integrator")
     q.add_argument("--quality", choices=["fast", "balanced", "accurate"], help="a measured preset")
     q.add_argument("--budget-ms", type=float, help="pick the most accurate measured setting that fits")
@@ -573,7 +583,7 @@ def build_parser() -> argparse.ArgumentParser:
 
     c = command("check", cmd_check)
     c.add_argument("scene", help=SCENE_HELP)
-    air_flag(c)
+    scene_flags(c)
     s = command("simulate", cmd_simulate)
     s.add_argument("scene", help=SCENE_HELP)
     s.add_argument("--steps", type=int, default=240)
@@ -612,7 +622,7 @@ def build_parser() -> argparse.ArgumentParser:
     d.add_argument("--renderer", choices=["auto", "ggui", "canvas"], default="auto")
     view_flags(d)
     threads_flag(d)
-    air_flag(d)
+    scene_flags(d)
     c = command("screenshots", cmd_screenshots)
     c.add_argument("--scenes", default=str(data.scenes_dir()), help="folder of scenes (default: the shipped ones)")
     c.add_argument("--dir", default="screenshots")

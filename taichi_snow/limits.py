@@ -158,13 +158,14 @@ def check(parts: dict, counts: dict, memory: int | None = None):
 
 def scene_sizes(scene) -> dict:
     """The arguments of ``estimate`` and ``counts`` for a Scene object."""
+    from . import snowfall    # not at the top: the schema imports this module, snowfall the schema
     d, s = scene.domain, scene.snow
     extra = sum(box_particles(lo, hi, d.spacing) for lo, hi in scene.boxes())
     extra += sum(sphere_particles(m.radius, d.spacing) for m in scene.movers)
     return dict(cells=d.cells, spacing=d.spacing, sides=d.sides, air_model=scene.air.model,
                 air_reach=scene.air.reach, snow_count=s.count, snow_reach=s.reach,
                 collision_distance=s.collision_distance, extra_air=extra, air_cell=scene.air.cell,
-                reaction=s.reaction)
+                reaction=snowfall.alpha_b(scene))
 
 
 def scene_estimate(scene) -> dict:

@@ -10,6 +10,7 @@ from scipy.spatial import cKDTree
 from .domain import min_image, periodic_axes
 from .layout import BUILDING, FREE, MOVER, WALL, path_point
 from .physics import GRAVITY, scene_drag
+from .snowfall import alpha_b as snowfall_alpha_b
 
 
 def _tree(points, size, periodic, reach):
@@ -56,7 +57,7 @@ def paper_step(scene, layout, state, t):
     s = float(scene.domain.spacing)
     re_a, re_s = scene.air.reach * s, scene.snow.reach * s
     cd = float(scene.snow.collision_distance)
-    alpha, nu, b, ab = scene.air.repulsion, scene.air.viscosity, scene_drag(scene), scene.snow.reaction
+    alpha, nu, b, ab = scene.air.repulsion, scene.air.viscosity, scene_drag(scene), snowfall_alpha_b(scene)
     kind = layout.air_kind
     free = kind == FREE
     p, u = state["air_pos"].copy(), state["air_vel"].copy()

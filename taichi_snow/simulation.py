@@ -10,6 +10,7 @@ import numpy as np
 import taichi as ti
 
 from . import air as air_models, config, runtime
+from . import snowfall
 from .cover.budget import plan_for as cover_budget
 from .limits import MAX_SUBSTEPS
 from . import layout as layouts
@@ -73,6 +74,8 @@ class Simulation:
         if scene.has_meshes or scene.terrain is not None:
             from .geometry.solids import Solids
             self.solids = Solids.build(scene)
+        scene = snowfall.resolve(scene, self.solids)   # snow.reaction: the flakes' alpha_b
+        self.scene = scene
         self.layout = layouts.build(scene, self.solids)
         self.config = config.build(scene, self.layout, on_cpu=runtime.on_cpu())
         cfg = self.config

@@ -86,7 +86,7 @@ def test_every_model_runs_the_building_scene_and_reports_the_same_keys(name):
 
 # The modules outside the air models, whose code must not branch on which model runs (they may name
 # a model to choose one: the command line's --air, the presets, the benches, the window's buttons).
-NEUTRAL = ("snow.py", "simulation.py", "step.py", "watchdog.py", "config.py", "limits.py", "layout.py", "cover", "geometry",
+NEUTRAL = ("snow.py", "simulation.py", "step.py", "watchdog.py", "config.py", "limits.py", "layout.py", "snowfall.py", "cover", "geometry",
            "render/canvas.py", "render/canvas_cover.py", "render/canvas_overlays.py", "render/canvas_solids.py",
            "render/ggui.py", "render/drawables.py", "render/wind_arrows.py", "render/cover_shape.py", "render/run.py")
 MODEL_NAMES = {"particles", "grid", "none"}

@@ -17,7 +17,7 @@ from conftest import ROOT
 PACKAGE = "taichi_snow"
 BASE = ("", "scene", "physics", "limits", "domain", "backends", "data", "presets", "layout", "config", "air",
         "particles", "grid", "still", "cover", "cover.budget", "cover.maps", "geometry", "geometry.mesh",
-        "geometry.solids", "geometry.surfaces", "geometry.terrain", "metrics", "reference")
+        "geometry.solids", "geometry.surfaces", "geometry.terrain", "metrics", "reference", "snowfall")
 APP = ("cli", "__main__", "bench", "export")
 ORDER = ("base", "physics", "render", "app")
 

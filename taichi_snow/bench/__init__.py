@@ -3,7 +3,8 @@
 - trade.py: the speed/accuracy trade over the trade points; lee.py: its lee-field metrics;
 - stability.py: the stability map over dt and the repulsion;
 - features.py: what each optional feature costs;
-- speed.py: raw speed and the phases' profile; timing.py: median timing helpers;
+- speed.py: raw speed and the phases' profile; roofline.py: each grid phase against its bytes' floor;
+  timing.py: median timing helpers;
 - solvers.py: the pressure solvers side by side;
 - validation.py: the grid air against published results (cavity, cube).
 """

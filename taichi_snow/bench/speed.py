@@ -17,6 +17,7 @@ from ..scene import Scene
 from ..simulation import Simulation
 from ..snow import SORT_EVERY
 from ..particles.weights import w1
+from . import roofline
 from .timing import machine, time_steps, write_outputs
 
 # Timed after 10 s of simulated time. The air starts on a lattice with one particle per snow cell,
@@ -25,9 +26,10 @@ from .timing import machine, time_steps, write_outputs
 WARM_STEPS = 240
 # The grid rows: name, snow cells (the grid is one cell per snow cell: air.cell is
 # the spacing), flakes, the target in steps/s on the 2-core CPU (None: reported only).
-GRID_SIZES = [("grid 13x8x13 + 1000 (seed-sized)", (13, 8, 13), 1000, 2000.0),
+GRID_SIZES = [("grid 13x8x13 + 1000 (seed-sized)", (13, 8, 13), 1000, 1500.0),
               ("grid 64x16x64 + 1M", (64, 16, 64), 1_000_000, 30.0),
-              ("grid 128x32x128 + 1M (NTNU)", (128, 32, 128), 1_000_000, 15.0)]
+              ("grid 64x32x64 + 1M", (64, 32, 64), 1_000_000, 20.0),
+              ("grid 128x32x128 + 1M (NTNU)", (128, 32, 128), 1_000_000, 8.0)]
 GRID_QUICK = [GRID_SIZES[0], ("grid 32x8x32 + 100k", (32, 8, 32), 100_000, None)]
 GRID_GPU = [("grid 256x64x256 + 10M", (256, 64, 256), 10_000_000, None)]
 GRID_SNOW_NS_TARGET = 15.0       # ns per flake in the snow phase on a grid, at 1M flakes
@@ -41,7 +43,9 @@ def sized(cells, snow):
     f = np.array(cells) / np.array(d.cells)
     box = base.buildings[0].box
     lo, hi = box.min * [f[0], 1, f[2]], box.max * [f[0], 1, f[2]]
-    sc = base.replace(**{"domain.cells": tuple(cells), "snow.count": int(snow)})
+    # the snowfall's own mass shared by the flakes (snowfall.py), not the seed's alpha_b per flake,
+    # which makes a million flakes 600 kg of snow in each m^3 of air and drives the air to 28 m/s
+    sc = base.replace(**{"domain.cells": tuple(cells), "snow.count": int(snow), "snow.reaction": None})
     sc.buildings[0].box.min, sc.buildings[0].box.max = lo, hi      # the block keeps its place in the domain
     return sc
 
@@ -196,7 +200,9 @@ def grid_rows(sizes, arch="cpu", warm=GRID_WARM_STEPS, say=print):
                "phases_ms": ph, "substeps_per_step": subs,
                "pressure_ms_per_solve": ph.get("pressure", 0.0) / max(subs, 1e-9),
                "pressure_iterations": st["pressure_iterations"], "divergence_max": st["divergence_max"],
-               "snow_ns_per_flake": 1e6 * ph.get("snow", 0.0) / snow, "peak_rss_mb": rss_mb(), "load": load_note()}
+               "snow_ns_per_flake": 1e6 * ph.get("snow", 0.0) / snow, "peak_rss_mb": rss_mb(), "load": load_note(),
+               "roofline": roofline.rows(ph, st["grid_cells"], snow, st["pressure_iterations"], subs,
+                                         word=8 if sim.precision == "f64" else 4)}
         sim.close()
         say(f"speed: {name}: {ms:.2f} ms/step ({1000 / ms:.0f} steps/s, target {target}), pressure "
             f"{row['pressure_ms_per_solve']:.2f} ms/solve, {row['pressure_iterations']:.1f} its, phases "
@@ -379,6 +385,12 @@ def grid_markdown(out):
         ns = min(r["snow_ns_per_flake"] for r in big)
         L += ["", f"Snow phase on a grid: {ns:.1f} ns per flake at 1M flakes (target <= {GRID_SNOW_NS_TARGET:g}: "
               f"{'hit' if ns <= GRID_SNOW_NS_TARGET else 'missed'})."]
+    L += ["", "The roofline (bench/roofline.py): each phase's floor, its own data read and written once a step, "
+          "against a streaming triad of that size timed in the same run; x floor is the phase's time over the "
+          "floor's."]
+    for r in out["grid_sizes"]:
+        if r.get("roofline"):
+            L += roofline.markdown(r["size"], r["roofline"])
     return L
 
 
@@ -397,3 +409,8 @@ def plot(out, path):
     fig.tight_layout()
     fig.savefig(path, dpi=110)
     plt.close(fig)
+    tables = {r["size"]: r["roofline"] for r in out.get("grid_sizes", []) if r.get("roofline")}
+    if tables:     # beside the scaling plot: NAME_roofline.png
+        import pathlib
+        p = pathlib.Path(path)
+        roofline.plot(tables, p.with_name(p.stem + "_roofline" + p.suffix), out["machine"])

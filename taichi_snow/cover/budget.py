@@ -93,6 +93,14 @@ def mean_surface(base, cell, lo, hi) -> float:
     return float(sel.mean()) if sel.size else 0.0
 
 
+def flight(base, cell, spawn_lo, spawn_hi):
+    """(A, fall): the spawn box's x-z footprint (m^2) and the mean height a flake falls from it, its
+    middle less the mean of the surfaces `base` (m_x, m_z heights on columns of `cell`) under it."""
+    area = (float(spawn_hi[0]) - float(spawn_lo[0])) * (float(spawn_hi[2]) - float(spawn_lo[2]))
+    fall = 0.5 * (float(spawn_lo[1]) + float(spawn_hi[1])) - mean_surface(base, cell, spawn_lo, spawn_hi)
+    return area, fall
+
+
 def plan(cover, snow, size, spacing, spawn_lo, spawn_hi, boxes=(), ground=None):
     """The Budget of a scene, or (key, reason) where the scene's numbers leave no sensible one.
     `cover` and `snow` are the validated sections (mappings of key -> value), `boxes` the
@@ -112,14 +120,13 @@ def plan(cover, snow, size, spacing, spawn_lo, spawn_hi, boxes=(), ground=None):
                                  indexing="ij")
             ground = height_at(ground, size, cx, cz)
         base = np.maximum(base, ground)
-    fall = 0.5 * (float(spawn_lo[1]) + float(spawn_hi[1])) - mean_surface(base, cell, spawn_lo, spawn_hi)
+    area, fall = flight(base, cell, spawn_lo, spawn_hi)
     if fall <= 0.0:
         return "snow.spawn", ("the spawn box lies no higher than the surfaces under it: the snow would have "
                               "no height to fall onto the cover")
     v = fall_speed(snow, spacing)
     if not math.isfinite(v) or v <= 0:
         return "snow.drag", "a cover needs a finite fall speed (drag > 0)"
-    area = (float(spawn_hi[0]) - float(spawn_lo[0])) * (float(spawn_hi[2]) - float(spawn_lo[2]))
     if area <= 0.0:
         return "snow.spawn", "the spawn box has no x-z area: no snowfall would reach the cover"
     rate = float(cover["rate"]) / 100.0 / 3600.0 * float(cover["accelerate"])

@@ -129,7 +129,8 @@ class SnowCfg(_Cfg):
     reach: float = D("snow.reach")
     fall_speed: float | None = D("snow.fall_speed")
     drag: float | None = D("snow.drag")
-    reaction: float = D("snow.reaction")
+    concentration: float | None = D("snow.concentration")       # None: the snowfall's (snowfall.py)
+    reaction: float | None = D("snow.reaction")                 # None: from the concentration
     collision_distance: float | None = D("snow.collision_distance")   # None: half the spacing
     spawn: Box | None = D("snow.spawn")                                # None: the top layer
     initial: str = D("snow.initial")

@@ -8,7 +8,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
-from .. import limits
+from .. import limits, snowfall
 from ..air import MODELS as _air_registry
 
 INTEGRATORS = ("paper", "stable")
@@ -148,8 +148,17 @@ SECTIONS = {
             "`r_e = snow.reach * spacing`.", unit="m/s", gt=0),
         Key("drag", "number", None, "The drag coefficient `b` given directly. Give `fall_speed` **or** `drag`, "
             "not both; giving `drag` alone leaves `fall_speed` unset (`None`).", ge=0),
-        Key("reaction", "number", 0.05, "Coefficient alpha_b of eq. 2.13: how strongly snow pushes back on the "
-            "air it moves through. `0` switches the reaction off.", ge=0),
+        Key("concentration", "number", None, "The airborne snow's mass in a cubic metre of air. The flakes share "
+            "it, so each pushes back on the air (eq. 2.13) with `alpha_b = concentration * A * fall / (count * "
+            "rho_air * spacing^3)` (`A * fall`: the volume the flakes fall through, the spawn box's footprint times "
+            "the mean height they fall), and the flake count only samples the snow. Heavy snowfall is ~6e-4; "
+            "`0` switches the reaction off. Give `concentration` **or** `reaction`, not both.", unit="kg/m^3",
+            ge=0, shown="the snowfall's, `cover.density * cover.rate / fall_speed` (without a cover, its "
+            "defaults: 2 cm/h at 100 kg/m^3, 5.6e-4 kg/m^3 at 1 m/s)"),
+        Key("reaction", "number", None, "Coefficient alpha_b of eq. 2.13 per flake, as the seed gives it: how "
+            "strongly each snow particle pushes back on the air it moves through, so that more flakes push "
+            "harder. `0` switches the reaction off. Give `reaction` **or** `concentration`, not both.", ge=0,
+            shown="from `concentration`"),
         Key("collision_distance", "number", None, "A snow particle this close to a fixed particle (ground, "
             "building, mover, wall) has hit it and respawns.", unit="m", ge=0, shown="half of `domain.spacing`"),
         Key("spawn", "box", None, "Where snow respawns after touching the ground or colliding with a building, "
@@ -228,13 +237,13 @@ SECTIONS = {
         Key("cell", "number", 1.0, "The cover's height map: columns of this size over the domain's x-z "
             "footprint (`m_a = max(1, round(size_a / cell))` along x and z, so the columns tile it exactly).",
             unit="m", gt=0),
-        Key("rate", "number", 2.0, "Snowfall: the depth that open flat ground gains in calm air, in steady "
+        Key("rate", "number", snowfall.DEFAULT_RATE_CM_H, "Snowfall: the depth that open flat ground gains in calm air, in steady "
             "state, whatever `snow.count` is (each flake carries the share that makes it so; see \"How "
             "snow lands\"). 1-3 cm/h is moderate snowfall.", unit="cm per hour of snowfall", gt=0),
         Key("accelerate", "number", 60.0, "One simulated second counts as this many seconds of snowfall "
             "(the default fits an hour of snowfall into a minute of simulation). The air and the flakes "
             "move in real time; only the snow they leave is scaled.", gt=0),
-        Key("density", "number", 100.0, "Density of the settled snow (fresh snow: 50-150): the cover's mass "
+        Key("density", "number", snowfall.DEFAULT_DENSITY, "Density of the settled snow (fresh snow: 50-150): the cover's mass "
             "in the stats (`cover_mass_kg`) is its volume times this.", unit="kg/m^3",
             ge=20, le=917),
         Key("repose", "number", 40.0, "Angle of repose: where the snow's surface is steeper than this (or "

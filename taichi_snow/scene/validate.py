@@ -280,6 +280,9 @@ def check(data, ctx: Ctx) -> dict:
         ctx.fail("snow.drag", "give either 'fall_speed' or 'drag', not both")
     if _given(snow, "drag"):
         out["snow"]["fall_speed"] = None
+    if _given(snow, "concentration") and _given(snow, "reaction"):
+        ctx.fail("snow.reaction", "give either 'concentration' (kg/m^3, shared by the flakes) or 'reaction' "
+                 "(alpha_b per flake), not both")
     out["wind"] = _items(ctx, data, "wind", _wind)
     out["buildings"] = _items(ctx, data, "buildings", _building)
     out["movers"] = _items(ctx, data, "movers", lambda c, k, v: section(c, k, v, "movers"))
@@ -398,7 +401,7 @@ def sizes(s, ctx):
     args = dict(cells=d["cells"], spacing=sp, sides=d["sides"], air_model=s["air"]["model"],
                 air_reach=s["air"]["reach"], snow_count=snow["count"], snow_reach=snow["reach"],
                 collision_distance=snow["collision_distance"], extra_air=extra, air_cell=s["air"]["cell"],
-                reaction=snow["reaction"])
+                reaction=snow["reaction"] if snow["reaction"] is not None else (snow["concentration"] != 0))
     bad = limits.check(limits.estimate(**args), limits.counts(**args))
     if bad is not None:
         ctx.fail(*bad)

@@ -15,6 +15,13 @@ TI_PRECISION = {name: getattr(ti, name) for name in backends.PRECISIONS}
 
 _current = None  # (arch, precision, threads) of the live Taichi runtime
 
+# Taichi's own IR passes (ti.init's advanced_optimization) are off on the CPU: with them a grid
+# Simulation with every option compiled for 53 s here, without them for 6 s, and the steps ran as fast
+# (1M flakes on a 64x32x64 grid, and on 131k air particles: the same ms/step within the noise of
+# three runs; the seed-sized scenes 30 % faster). LLVM still optimises every kernel. On a GPU
+# Taichi's default is kept: not measured there.
+CPU_ADVANCED_OPTIMIZATION = False
+
 
 def ensure(arch: str = "cpu", precision: str = "f32", threads=None) -> None:
     """Initialise Taichi for `arch` and `precision` unless it already is.
@@ -39,6 +46,8 @@ def ensure(arch: str = "cpu", precision: str = "f32", threads=None) -> None:
     if _current is not None:
         ti.reset()
     extra = {} if threads is None else {"cpu_max_num_threads": int(threads)}
+    if arch == "cpu":
+        extra["advanced_optimization"] = CPU_ADVANCED_OPTIMIZATION
     with contextlib.redirect_stdout(sys.stderr):  # ti.init prints the arch on stdout
         ti.init(
             arch=TI_ARCH[arch],

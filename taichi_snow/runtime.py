@@ -20,7 +20,7 @@ _current = None  # (arch, precision, threads) of the live Taichi runtime
 # (1M flakes on a 64x32x64 grid, and on 131k air particles: the same ms/step within the noise of
 # three runs; the seed-sized scenes 30 % faster). LLVM still optimises every kernel. On a GPU
 # Taichi's default is kept: not measured there.
-CPU_ADVANCED_OPTIMIZATION = False
+CPU_ADVANCED_OPTIMIZATION = os.environ.get("TAICHI_SNOW_ADVANCED_OPTIMIZATION") == "1"
 
 
 def ensure(arch: str = "cpu", precision: str = "f32", threads=None) -> None:

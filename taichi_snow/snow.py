@@ -80,6 +80,8 @@ class Snow:
             fill(self.pos, layout.snow_pos)
             fill(self.vel, np.tile(self.respawn_velocity(), (self.count, 1)))
             fill(self.id, np.arange(self.count, dtype=np.int32))
+        self.watchdog = None    # the Watchdog, which attaches itself: it checks each flake in this pass
+        self.checked = False    # ... and sets this
         # the per-chunk sums the flakes add their reaction into (the air's), or None
         self.sums = air.couple(self)
         self.sums_reaction = self.sums is not None
@@ -98,6 +100,8 @@ class Snow:
             self.rate_dt[None] = ti.Vector([self.b[None] * dt, self.alpha_b[None] * self.b[None] * dt])
             if ti.static(self.air.uniform):   # k = b sigma is the same for every flake: its exp once
                 self.uniform_drag[None] = self.exact_drag(self.b[None] * self.sigma, self.rate_dt[None][0] * self.sigma, dt)
+        if ti.static(self.checked):
+            self.watchdog.begin_flakes(step)
         if ti.static(self.sums_reaction):
             self.sums.run(self.count, self.flake, sub, dt)
         else:
@@ -120,6 +124,8 @@ class Snow:
             p, u = self.respawn(i, sub, ground, hit)
         self.pos[i] = p
         self.vel[i] = u
+        if ti.static(self.checked):
+            self.watchdog.flake(i, p, u)                  # finite, inside, under the speed bound
 
     @ti.func
     def drag(self, u, s, dt):

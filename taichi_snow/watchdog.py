@@ -92,6 +92,8 @@ def finite(x):
 
 @ti.data_oriented
 class Watchdog:
+    in_snow_pass = True     # check the flakes in the snow pass, not in a scan of their own (bench: A/B)
+
     def __init__(self, sim):
         self.sim = sim
         self.size = tuple(float(s) + DOMAIN_SLACK for s in sim.scene.domain.size)
@@ -100,6 +102,7 @@ class Watchdog:
         self.worst = runtime.field(float, (2, len(QUANTITIES)))   # in that step: top speed, or distance out
         self.max_speed = runtime.field(float, ())       # the speed bound, m/s
         self.peak = runtime.field(float, ())          # the flakes' top speed^2 in the last scan; -1: none yet
+        self.step_now = runtime.field(ti.i32, ())     # the step the snow pass is checking its flakes for
         self.air = sim.air
         watched = sim.air.particles()      # the air's particles (pos, vel, count, moving), or None
         self.air_pos, self.air_vel, self.n_air, self.n_free = watched if watched is not None else (None, None, 0, 0)
@@ -111,6 +114,9 @@ class Watchdog:
         self.serial_faces = runtime.serial(sum(int(np.prod(f.shape)) for f in self.faces))
         self.serial = runtime.serial(self.n_air + sim.snow.count)
         self.bound = speed_bound(sim.scene)
+        self.in_snow_pass = Watchdog.in_snow_pass and sim.snow.count > 0
+        if self.in_snow_pass:       # the flakes are checked in the snow pass (compiled in there)
+            sim.snow.watchdog, sim.snow.checked = self, True
         runtime.fill(self.failed_step, NONE)
         runtime.fill(self.first, np.full((2, len(QUANTITIES)), NONE, np.int32))
         runtime.fill(self.max_speed, self.bound)
@@ -126,39 +132,69 @@ class Watchdog:
             self.max_speed[None] = bound
 
     @ti.func
+    def verdict(self, p, v, moving):
+        """(q, how bad): the first of QUANTITIES that the particle at p with velocity v fails, -1 if none."""
+        q = -1
+        how_bad = 0.0
+        if not finite(p):
+            q = 0
+        elif not finite(v):
+            q = 1
+        else:
+            out = 0.0
+            for a in ti.static(range(3)):
+                out = ti.max(out, ti.max(-DOMAIN_SLACK - p[a], p[a] - self.size[a]))
+            if out > 0.0:
+                q, how_bad = 2, out
+            elif moving and v.norm_sqr() > self.max_speed[None] ** 2:
+                q, how_bad = 3, v.norm()
+        return q, how_bad
+
+    @ti.func
+    def record(self, who, q, index, how_bad, step):
+        # steps only grow, and one launch is one step: so only the first failing step records
+        if q >= 0 and step <= self.failed_step[None]:
+            ti.atomic_min(self.failed_step[None], step)
+            ti.atomic_min(self.first[who, q], index)
+            ti.atomic_max(self.worst[who, q], how_bad)
+
+    @ti.func
+    def peak_of(self, v):
+        """The flakes' top speed, for the stable step's CFL: atomics only when it grows."""
+        v2 = v.norm_sqr()
+        if v2 > self.peak[None]:
+            ti.atomic_max(self.peak[None], v2)
+
+    @ti.func
     def _scan(self, pos: ti.template(), vel: ti.template(), n, n_moving, who, step, flakes: ti.template()):
-        vmax2 = self.max_speed[None] ** 2
         if ti.static(flakes):
             self.peak[None] = 0.0
         ti.loop_config(serialize=self.serial)
         for i in range(n):
             p, v = pos[i], vel[i]
-            if ti.static(flakes):   # the top speed, for the stable step's CFL: atomics only when it grows
-                v2 = v.norm_sqr()
-                if v2 > self.peak[None]:
-                    ti.atomic_max(self.peak[None], v2)
-            q = -1
-            how_bad = 0.0
-            if not finite(p):
-                q = 0
-            elif not finite(v):
-                q = 1
-            else:
-                out = 0.0
-                for a in ti.static(range(3)):
-                    out = ti.max(out, ti.max(-DOMAIN_SLACK - p[a], p[a] - self.size[a]))
-                if out > 0.0:
-                    q, how_bad = 2, out
-                elif i < n_moving and v.norm_sqr() > vmax2:
-                    q, how_bad = 3, v.norm()
-            # steps only grow, and one launch is one step: so only the first failing step records
-            if q >= 0 and step <= self.failed_step[None]:
-                ti.atomic_min(self.failed_step[None], step)
-                index = i
-                if ti.static(flakes):                 # by original index: the slots move in sorts
-                    index = self.sim.snow.id[i]
-                ti.atomic_min(self.first[who, q], index)
-                ti.atomic_max(self.worst[who, q], how_bad)
+            if ti.static(flakes):
+                self.peak_of(v)
+            q, how_bad = self.verdict(p, v, i < n_moving)
+            index = i
+            if ti.static(flakes):                 # by original index: the slots move in sorts
+                index = self.sim.snow.id[i]
+            self.record(who, q, index, how_bad, step)
+
+    # The flakes' checks run inside the snow pass (Snow.flake), on the state it has just written:
+    # nothing after it in the substep moves a flake, and a separate scan read every flake again.
+    @ti.func
+    def begin_flakes(self, step):
+        """Before the snow pass: the step its flakes' failures belong to, and the top speed anew."""
+        self.step_now[None] = step
+        self.peak[None] = 0.0
+
+    @ti.func
+    def flake(self, i, p, v):
+        """Flake i's checks at its new state (p, v), from the snow pass."""
+        self.peak_of(v)
+        q, how_bad = self.verdict(p, v, True)
+        if q >= 0:                                  # by original index: the slots move in sorts
+            self.record(1, q, self.sim.snow.id[i], how_bad, self.step_now[None])
 
     @ti.func
     def _scan_faces(self, step):
@@ -186,17 +222,24 @@ class Watchdog:
 
     @ti.func
     def scan(self, t, dt, sub, step):
-        """The phase: flag step `step` if any particle is non-finite, outside, or too fast."""
+        """The phase: flag step `step` if any air particle or face is non-finite, outside, or too
+        fast (the flakes were checked in the snow pass)."""
+        self._scan_air(step)
+        if ti.static(self.sim.snow.count > 0 and not self.in_snow_pass):
+            self._scan(self.sim.snow.pos, self.sim.snow.vel, self.sim.snow.count, self.sim.snow.count, 1, step, True)
+
+    @ti.func
+    def _scan_air(self, step):
         if ti.static(len(self.faces) > 0):
             self._scan_faces(step)
         if ti.static(self.n_air > 0):
             self._scan(self.air_pos, self.air_vel, self.n_air, self.n_free, 0, step, False)
-        if ti.static(self.sim.snow.count > 0):
-            self._scan(self.sim.snow.pos, self.sim.snow.vel, self.sim.snow.count, self.sim.snow.count, 1, step, True)
 
     @ti.kernel
     def _scan_now(self, step: ti.i32):
-        self.scan(0.0, 0.0, 0, step)
+        self._scan_air(step)
+        if ti.static(self.sim.snow.count > 0):
+            self._scan(self.sim.snow.pos, self.sim.snow.vel, self.sim.snow.count, self.sim.snow.count, 1, step, True)
 
     def check(self):
         """Scan the state now (outside the step) and raise as poll() does."""

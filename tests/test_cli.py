@@ -183,6 +183,14 @@ def test_bench_speed_quick_writes_its_table_json_and_plot(tmp_path):
     assert {"air", "binning", "snow", "reaction", "sort"} <= set(out["sizes"][0]["phases_ms"])
     assert "| paper | 1352 | 1000 |" in md.read_text()
     assert png.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+    # the roofline of each grid row, and its plot beside the scaling plot
+    for row in out["grid_sizes"]:
+        assert {r["phase"] for r in row["roofline"]} >= {"snow", "air", "pressure"}
+        assert all(r["triad_gbs"] > 0 and r["x_floor"] > 0 and np.isfinite(r["achieved_gbs"]) for r in row["roofline"])
+    assert "| phase | ms | floor MB |" in md.read_text()
+    assert (tmp_path / "s_roofline.png").read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+    assert [p["sides"] for p in out["pairs"]] == [["particles", "grid"], ["walls", "periodic"]]
+    assert all(p["ratio"] > 0 for p in out["pairs"])
 
 
 def test_vulkan_backend_runs_the_gpu_code_paths_and_agrees_with_the_cpu():

@@ -71,7 +71,9 @@ def test_minimal_scene_defaults(tmp_path):
     np.testing.assert_array_equal(s.domain.size, [52, 32, 52])
     assert (s.air.model, s.air.reach, s.air.repulsion, s.air.jitter) == ("particles", 2.0, 2.0, 0.3)
     assert (s.snow.count, s.snow.reach, s.snow.fall_speed, s.snow.drag) == (1000, 1.0, 1.0, None)
-    assert (s.snow.reaction, s.snow.initial) == (0.05, "column")
+    assert (s.snow.reaction, s.snow.concentration, s.snow.initial) == (None, None, "column")
+    from taichi_snow import snowfall    # the reaction: 2 cm/h of 100 kg/m^3 snow at 1 m/s, over 52 x 52 x 30 m
+    assert snowfall.alpha_b(s) == pytest.approx(100 * 0.02 / 3600 * 52 * 52 * 30 / (1000 * 1.25 * 4.0 ** 3))
     assert s.snow.collision_distance == 2.0  # half the spacing
     assert s.snow.spawn == Box([0, 28, 0], [52, 32, 52])  # the top layer
     assert Scene(name="plain") == s.replace(source="<dict>")

@@ -63,6 +63,44 @@ COVER_SIZES = [("paper + cover (particle air)", (13, 8, 13), 1000, "particles"),
                ("64x16x64 + 1M + cover (grid air)", (64, 16, 64), 1_000_000, "grid")]
 
 
+# Pairs of one scene timed round-robin in one run: the grid against the particle air (target >= 4x),
+# periodic sides against walls on the grid (target <= 1.2x)
+PAIRS = [("grid against particle air", "particles", "grid", 4.0, ">="),
+         ("periodic against walls (grid)", "walls", "periodic", 1.2, "<=")]
+PAIR_SIZE, PAIR_QUICK = ((64, 32, 64), 1_000_000), ((32, 8, 32), 100_000)
+
+
+def pair_rows(size, arch="cpu", warm=24, repeats=5, steps=4, say=print):
+    """Per pair: each side's median ms/step, timed alternately in one process, and their ratio
+    (the first side's time over the second's: the speed-up, or the slow-down)."""
+    cells, snow = size
+    rows = []
+    for name, a, b, target, sense in PAIRS:
+        if sense == ">=":       # models
+            scenes = [sized(cells, snow).replace(**{"air.model": m}) for m in (a, b)]
+        else:                   # sides, on the grid
+            scenes = [grid_sized(cells, snow).replace(**{"domain.sides": s}) for s in (a, b)]
+        sims = [Simulation(arch=arch, scene=sc) for sc in scenes]
+        for s in sims:
+            s.step(warm)
+        runs = [[], []]
+        for _ in range(repeats):
+            for k, s in enumerate(sims):
+                t0 = time.perf_counter()
+                s.step(steps)
+                ti.sync()
+                runs[k].append(1000 * (time.perf_counter() - t0) / steps)
+        for s in sims:
+            s.close()
+        ms = [statistics.median(r) for r in runs]
+        ratio = ms[0] / ms[1] if sense == ">=" else ms[1] / ms[0]
+        hit = ratio >= target if sense == ">=" else ratio <= target
+        rows.append({"pair": name, "size": f"{'x'.join(map(str, cells))} + {snow}", "sides": [a, b],
+                     "ms": ms, "ratio": ratio, "target": f"{sense} {target:g}", "hit": bool(hit)})
+        say(f"pair: {name}: {a} {ms[0]:.1f} ms, {b} {ms[1]:.1f} ms: {ratio:.2f}x (target {sense} {target:g})")
+    return rows
+
+
 def cover_rows(sizes, arch="cpu", warm=24, repeats=11, say=print):
     """Per size: ms/step without and with the cover (median of `repeats`, round-robin) and its share."""
     from ..scene.model import CoverCfg, ErosionCfg
@@ -313,10 +351,11 @@ def run(json_path=None, plot_path=None, md_path=None, quick=False, arch="cpu", s
     gsizes = (GRID_QUICK if quick else GRID_SIZES) + (GRID_GPU if arch != "cpu" and not quick else [])
     grid = grid_rows(gsizes, arch, warm=min(warm, GRID_WARM_STEPS), say=say)
     cover = cover_rows(COVER_SIZES[:1] if quick else COVER_SIZES, arch, say=say)
+    pairs = pair_rows(PAIR_QUICK if quick else PAIR_SIZE, arch, warm=min(warm, GRID_WARM_STEPS), say=say)
     out = {"machine": machine(sim.arch), "arch": sim.arch, "warm_steps": warm, "launch": launch, "sizes": rows, "scaling": scaling,
            "bytes_per_flake_rss": bytes_per_flake, "peers": peers, "brute_force": brute, "render": render,
            "grid_sizes": grid, "grid_machine": f"{machine(sim.arch)}, {load_note()}",
-           "grid_warm_steps": min(warm, GRID_WARM_STEPS), "cover": cover}
+           "grid_warm_steps": min(warm, GRID_WARM_STEPS), "cover": cover, "pairs": pairs}
     return out, write_outputs(out, markdown(out), json_path, md_path, plot_path, plot)
 
 
@@ -351,6 +390,11 @@ def markdown(out):
           f"is kept), {r['canvas_moving_camera_ms']:.1f} ms with the camera moving every frame" for r in out["render"]]
     if out.get("grid_sizes"):
         L += grid_markdown(out)
+    if out.get("pairs"):
+        L += ["", "## Pairs: one scene two ways, timed round-robin in one run (median of 5 repeats of 4 steps)", "",
+              "| pair | scene | first | ms/step | second | ms/step | ratio | target | hit |", "|---|---|---|---|---|---|---|---|---|"]
+        L += [f"| {r['pair']} | {r['size']} | {r['sides'][0]} | {r['ms'][0]:.1f} | {r['sides'][1]} | {r['ms'][1]:.1f} | "
+              f"{r['ratio']:.2f}x | {r['target']} | {'yes' if r['hit'] else 'no'} |" for r in out["pairs"]]
     if out.get("cover"):
         L += ["", "## The snow cover's share (a cover with erosion on the building scene; target at most 10 %)", "",
               f"Machine: {out.get('cover_machine', out['machine'])}. Each pair timed round-robin in one run "

@@ -292,3 +292,14 @@ def test_panel_shows_the_cover_and_its_toggle(tmp_path):
         assert not any(t.startswith("cover:") for t in labels(rows, "text"))
     finally:
         state.close()
+
+
+def test_the_frame_times_add_up_to_the_frame():
+    """The panel's frame line: sim + draw + present + other is the frame's time, each a moving average."""
+    from taichi_snow.render.window import FrameTimes
+    t = FrameTimes()
+    for _ in range(200):                      # a steady frame: 20 + 5 + 70 + 2 ms
+        for part, s in (("sim", 0.020), ("draw", 0.005), ("present", 0.070), ("other", 0.002)):
+            t.add(part, s)
+    assert t.ms == pytest.approx({"sim": 20.0, "draw": 5.0, "present": 70.0, "other": 2.0}, rel=1e-6)
+    assert t.describe() == "frame    97 ms = sim 20 + draw 5 + present 70 + other 2"

@@ -275,8 +275,11 @@ class GGUIDrawer:
         if self.n_snow and not classic:
             r = float(options.snow_size) * self.flake_scale * self._radius_scale
             self.copy_flakes(ti.Vector(list(map(float, eye))), r, sides * float(np.sum(self.size)))
+            # the tails are the last layer: where no flake is fast enough to streak, every tail is
+            # transparent, and lavapipe still rasterises them (the village's 30k: 55 of 290 ms a frame)
+            layers = FLAKE_LAYERS if self.sim._snow_speed() > STREAK_FROM else FLAKE_LAYERS - 1
             scene.particles(self.flake_p, radius=r, per_vertex_color=self.flake_c, per_vertex_radius=self.flake_r,
-                            index_count=FLAKE_LAYERS * self.n_snow)
+                            index_count=layers * self.n_snow)
         elif self.n_snow:
             scene.particles(self.snow, radius=options.snow_size * self._radius_scale, color=palette.SNOW, index_count=self.n_snow)
             if options.show_vectors:

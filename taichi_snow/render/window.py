@@ -98,6 +98,25 @@ def _off(what, why):
     return ("text", f"{what}: off in this scene ({why})")
 
 
+class FrameTimes:
+    """Where a frame's time goes, as moving averages (ms): sim (the steps it takes), draw (the scene's
+    geometry handed to GGUI, and the panel), present (window.show(): GGUI rasterises and presents the
+    frame; on lavapipe, a CPU rasteriser, most of it) and the rest (events, input). They add up to the
+    frame's time."""
+    PARTS = ("sim", "draw", "present", "other")
+
+    def __init__(self):
+        self.ms = dict.fromkeys(self.PARTS, 0.0)
+
+    def add(self, part, seconds):
+        self.ms[part] = 0.9 * self.ms[part] + 0.1 * 1000.0 * seconds
+
+    def describe(self) -> str:
+        m = self.ms
+        return (f"frame {sum(m.values()):5.0f} ms = sim {m['sim']:.0f} + draw {m['draw']:.0f} "
+                f"+ present {m['present']:.0f} + other {m['other']:.0f}")
+
+
 class DemoState:
     """The demo without a window: the scenes of the first one's folder, the session's one precision
     (the first scene's: Taichi is initialised once, before any window, and never again), the live
@@ -243,7 +262,7 @@ class DemoState:
             rows.append(_off("wind slice", "no grid air"))
         return rows
 
-    def panel_rows(self, fps=0.0, render_ms=0.0):
+    def panel_rows(self, fps=0.0, frame=None):
         """The panel, top to bottom: ("text", line), ("button", label, action), ("checkbox", label,
         option name), ("slider", label, "float"|"int", value, lo, hi, setter). A control for a
         feature the scene compiled out is a text line saying so, not a slider that does nothing."""
@@ -252,7 +271,8 @@ class DemoState:
         air = air_particles(sim)
         ground, coll = sim.snow.respawned.to_numpy()
         rows = [("text", f"scene: {self.scene.name}  (1-9 switch)"),
-                ("text", f"fps {fps:5.1f}   sim {self.sim_ms:6.2f} ms/step   render {render_ms:6.2f} ms"),
+                ("text", f"fps {fps:5.1f}   sim {self.sim_ms:6.2f} ms/step"),
+                ("text", (frame or FrameTimes()).describe()),
                 ("text", self.clock.describe())]
         if sim.air.particles() is not None or sim.air.has_wind_field:
             rows.append(("text", sim.air.readout()))
@@ -326,7 +346,8 @@ class Demo:
         self.scene3d = self.window.get_scene()
         self.gui = self.window.get_gui()
         self.drag = None
-        self.fps, self.render_ms = 0.0, 0.0
+        self.fps = 0.0
+        self.times = FrameTimes()
         self._camera_for = None
 
     @property
@@ -382,7 +403,7 @@ class Demo:
         opts = self.state.options
         loads = self.state.loads
         with self.gui.sub_window("taichi-snow", 0.01, 0.01, 0.34, 0.85) as g:
-            for row in self.state.panel_rows(self.fps, self.render_ms):
+            for row in self.state.panel_rows(self.fps, self.times):
                 kind = row[0]
                 if kind == "text":
                     g.text(row[1])
@@ -402,36 +423,46 @@ class Demo:
     # -- loop -------------------------------------------------------------------------------
     def frame(self):
         from . import palette
+        t0 = time.perf_counter()
         self.state.advance()
         t1 = time.perf_counter()
         camera = self._camera()
         camera.track_user_inputs(self.window, movement_speed=0.5, hold_key=ti.ui.RMB)
+        t2 = time.perf_counter()
         self.canvas.set_background_color(palette.SKY_FLAT)
         self.state.drawer.draw(self.scene3d, camera, self.state.options, self.size[0] / self.size[1])
         self.canvas.scene(self.scene3d)
         self.panel()
-        self.render_ms = 0.9 * self.render_ms + 0.1 * 1000 * (time.perf_counter() - t1)
+        t3 = time.perf_counter()
+        self.times.add("sim", t1 - t0)
+        self.times.add("draw", t3 - t2)
+        return t2 - t1          # the camera's input: part of "other"
 
     def run(self, max_frames=None, screenshot=None):
         n = 0
         last = time.perf_counter()
         try:
             while self.window.running:
+                t0 = time.perf_counter()
                 self.handle_keys()
                 if not self.window.running:
                     break
                 self.gust_by_hand()
-                self.frame()
+                t1 = time.perf_counter()
+                camera_s = self.frame()
+                t2 = time.perf_counter()
                 n += 1
-                now = time.perf_counter()
-                self.fps = 0.9 * self.fps + 0.1 / max(now - last, 1e-6)
-                last = now
                 if max_frames is not None and n >= max_frames:
                     if screenshot:
                         Path(screenshot).parent.mkdir(parents=True, exist_ok=True)
                         self.window.save_image(str(screenshot))
                     break
                 self.window.show()
+                now = time.perf_counter()
+                self.times.add("present", now - t2)
+                self.times.add("other", (t1 - t0) + camera_s + (t0 - last))   # events, input, the loop
+                self.fps = 0.9 * self.fps + 0.1 / max(now - last, 1e-6)
+                last = now
         finally:
             self.window.destroy()
             self.state.close()

@@ -15,12 +15,18 @@ TI_PRECISION = {name: getattr(ti, name) for name in backends.PRECISIONS}
 
 _current = None  # (arch, precision, threads) of the live Taichi runtime
 
-# Taichi's own IR passes (ti.init's advanced_optimization) are off on the CPU: with them a grid
-# Simulation with every option compiled for 53 s here, without them for 6 s, and the steps ran as fast
-# (1M flakes on a 64x32x64 grid, and on 131k air particles: the same ms/step within the noise of
-# three runs; the seed-sized scenes 30 % faster). LLVM still optimises every kernel. On a GPU
-# Taichi's default is kept: not measured there.
-CPU_ADVANCED_OPTIMIZATION = os.environ.get("TAICHI_SNOW_ADVANCED_OPTIMIZATION") == "1"
+# TAICHI_SNOW_FAST_COMPILE=1 switches Taichi's own IR passes (ti.init's advanced_optimization) off
+# on the CPU: a grid Simulation with every option then compiles in 6 s instead of 53 here, and the
+# steps run as fast on the grid air (1M flakes on 64x32x64, the same ms/step within the noise) but
+# 15-20 % slower on the particle air (131k air + 100k flakes, two A/B pairs); LLVM still optimises
+# every kernel. The test suite sets it (tests/conftest.py): it compiles hundreds of scenes and steps
+# each a little. A user's run keeps Taichi's default, which the offline cache compiles once.
+FAST_COMPILE = "TAICHI_SNOW_FAST_COMPILE"
+
+
+def advanced_optimization(arch: str) -> bool:
+    """Whether ti.init runs Taichi's IR passes: yes, unless on the CPU with FAST_COMPILE=1."""
+    return not (arch == "cpu" and os.environ.get(FAST_COMPILE) == "1")
 
 
 def ensure(arch: str = "cpu", precision: str = "f32", threads=None) -> None:
@@ -46,8 +52,7 @@ def ensure(arch: str = "cpu", precision: str = "f32", threads=None) -> None:
     if _current is not None:
         ti.reset()
     extra = {} if threads is None else {"cpu_max_num_threads": int(threads)}
-    if arch == "cpu":
-        extra["advanced_optimization"] = CPU_ADVANCED_OPTIMIZATION
+    extra["advanced_optimization"] = advanced_optimization(arch)
     with contextlib.redirect_stdout(sys.stderr):  # ti.init prints the arch on stdout
         ti.init(
             arch=TI_ARCH[arch],

@@ -28,6 +28,10 @@ SCENES = ROOT / "scenes"
 # used quarter at every process exit: the suite's kernels (its child processes' too, which inherit
 # this) are more than 100 MB, so each worker's exit used to evict kernels the next run needed.
 os.environ.setdefault("TI_OFFLINE_CACHE_MAX_SIZE_OF_FILES", str(1 << 30))
+# Taichi's IR passes off (runtime.advanced_optimization), here and in the child processes: the
+# suite compiles ~9x faster (from an empty cache 8 min 50 s against 21 min 55 s). Every test compares
+# runs compiled the same way; the results differ from a user's build only in the last bits.
+os.environ.setdefault("TAICHI_SNOW_FAST_COMPILE", "1")
 
 
 # A run killed while it held Taichi's offline-cache lock (<cache>/ticache.lock, made while the cache's

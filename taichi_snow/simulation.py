@@ -168,13 +168,13 @@ class Simulation:
         n = max(self.substeps, int(self.air.substeps(self.dt, self.stable)))
         if not self.stable:
             return int(min(n, MAX_SUBSTEPS))
-        vmax = max(self.air.speed_now, self._snow_speed() if self.snow.count else 0.0)
+        vmax = max(self.air.speed_now, self.snow_speed() if self.snow.count else 0.0)
         n = max(n, int(np.ceil(self.dt * vmax / (CFL * self.air.cfl_cell))))
         if not np.isfinite(n):
             return MAX_SUBSTEPS
         return int(min(n, MAX_SUBSTEPS))
 
-    def _snow_speed(self) -> float:
+    def snow_speed(self) -> float:
         """The flakes' top speed now: the watchdog's scan ended the last substep with it."""
         v = self.watchdog.snow_speed() if self.watchdog is not None else None
         return self.snow.max_speed() if v is None else v

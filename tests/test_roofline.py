@@ -10,7 +10,7 @@ def test_floor_bytes_of_a_small_grid_by_hand():
     assert b["snow"] == 10 * (12 * 4 + 4) + 98 * 4
     assert b["reaction"] == b["air"] == 2 * 98 * 4
     assert b["pressure"] == (3 * 98 + 24 * (1 + 4 * 2)) * 4
-    assert b["watchdog"] == 10 * 6 * 4 + 98 * 4
+    assert b["watchdog"] == 98 * 4
     assert roofline.floor_bytes((4, 2, 3), 10, 2, word=8)["air"] == 2 * b["air"]
 
 

@@ -12,7 +12,8 @@ F faces ~ 3 cells, n flakes):
 - pressure: the divergence (F w read, cells written), each iteration's sweep reading and writing the
   pressure and residual (4 cells w), and the correction (F w read and written): (3 F + cells (1 + 4 k)) w
   for k iterations;
-- watchdog: each flake's position and velocity read once (6 w), and the faces' (F w).
+- watchdog: the faces read once (F w); it checks each flake inside the snow pass, on the state that
+  pass holds, so the flakes add nothing to its floor.
 
 The machine's bandwidth is a streaming triad, a = b + s c over three arrays as large together as the
 phase's floor (at least 1 MiB, so a phase that fits in cache is set against the cache's bandwidth),
@@ -63,7 +64,7 @@ def floor_bytes(cells, flakes, iterations, word=4) -> dict:
             "reaction": 2 * faces * word,
             "air": 2 * faces * word,
             "pressure": (3 * faces + n_cells * (1 + 4 * iterations)) * word,
-            "watchdog": flakes * 6 * word + faces * word}
+            "watchdog": faces * word}
 
 
 def rows(phases_ms: dict, cells, flakes, iterations, substeps=1.0, word=4, triad=triad_gbs) -> list:

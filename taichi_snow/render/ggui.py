@@ -277,7 +277,7 @@ class GGUIDrawer:
             self.copy_flakes(ti.Vector(list(map(float, eye))), r, sides * float(np.sum(self.size)))
             # the tails are the last layer: where no flake is fast enough to streak, every tail is
             # transparent, and lavapipe still rasterises them (the village's 30k: 55 of 290 ms a frame)
-            layers = FLAKE_LAYERS if self.sim._snow_speed() > STREAK_FROM else FLAKE_LAYERS - 1
+            layers = FLAKE_LAYERS if self.sim.snow_speed() > STREAK_FROM else FLAKE_LAYERS - 1
             scene.particles(self.flake_p, radius=r, per_vertex_color=self.flake_c, per_vertex_radius=self.flake_r,
                             index_count=layers * self.n_snow)
         elif self.n_snow:

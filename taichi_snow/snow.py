@@ -124,8 +124,14 @@ class Snow:
             p, u = self.respawn(i, sub, ground, hit)
         self.pos[i] = p
         self.vel[i] = u
+        self.check(i, p, u)
+
+    @ti.func
+    def check(self, i, p, u):
+        """The watchdog's checks of the flake's new state (finite, inside, under the speed bound),
+        here where the pass holds it, not in a scan of their own (watchdog.py)."""
         if ti.static(self.checked):
-            self.watchdog.flake(i, p, u)                  # finite, inside, under the speed bound
+            self.watchdog.flake(i, p, u)
 
     @ti.func
     def drag(self, u, s, dt):

@@ -18,7 +18,7 @@ from ..simulation import Simulation
 from ..snow import SORT_EVERY
 from ..particles.weights import w1
 from . import roofline
-from .timing import machine, time_steps, write_outputs
+from .timing import machine, round_robin, time_steps, write_outputs
 
 # Timed after 10 s of simulated time. The air starts on a lattice with one particle per snow cell,
 # where the neighbour loops' branches are predictable; once it has left the lattice they are not,
@@ -81,18 +81,9 @@ def pair_rows(size, arch="cpu", warm=24, repeats=5, steps=4, say=print):
         else:                   # sides, on the grid
             scenes = [grid_sized(cells, snow).replace(**{"domain.sides": s}) for s in (a, b)]
         sims = [Simulation(arch=arch, scene=sc) for sc in scenes]
-        for s in sims:
-            s.step(warm)
-        runs = [[], []]
-        for _ in range(repeats):
-            for k, s in enumerate(sims):
-                t0 = time.perf_counter()
-                s.step(steps)
-                ti.sync()
-                runs[k].append(1000 * (time.perf_counter() - t0) / steps)
+        ms, _ = round_robin(sims, steps, repeats, warm)
         for s in sims:
             s.close()
-        ms = [statistics.median(r) for r in runs]
         ratio = ms[0] / ms[1] if sense == ">=" else ms[1] / ms[0]
         hit = ratio >= target if sense == ">=" else ratio <= target
         rows.append({"pair": name, "size": f"{'x'.join(map(str, cells))} + {snow}", "sides": [a, b],
@@ -113,17 +104,8 @@ def cover_rows(sizes, arch="cpu", warm=24, repeats=11, say=print):
                                               erosion=ErosionCfg(threshold=COVER["erosion"]["threshold"])))
         sims = [Simulation(arch=arch, scene=bare), Simulation(arch=arch, scene=covered)]
         steps = 8 * SORT_EVERY if snow <= 1000 else 8
-        for s in sims:
-            s.step(warm)
-        runs = [[], []]
-        for _ in range(repeats):
-            for k, s in enumerate(sims):
-                t0 = time.perf_counter()
-                s.step(steps)
-                ti.sync()
-                runs[k].append(1000 * (time.perf_counter() - t0) / steps)
+        (without, with_cover), _ = round_robin(sims, steps, repeats, warm)
         ph = phases(sims[1], steps=4)
-        without, with_cover = (statistics.median(r) for r in runs)
         row = {"size": name, "ms_without": without, "ms_with": with_cover,
                "share": 1.0 - without / with_cover, "cover_phase_ms": ph.get("cover", 0.0)}
         for s in sims:

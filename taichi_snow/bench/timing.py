@@ -52,6 +52,21 @@ def time_steps(sim, steps=20, repeats=5, warmup=3):
     return compile_s, statistics.median(runs), runs
 
 
+def round_robin(sims, steps, repeats, warmup):
+    """Median ms/step of each of `sims`, timed in turn `repeats` times (each `steps` steps, after
+    `warmup`), so that the machine's drift falls on all of them alike; all repeats too."""
+    for s in sims:
+        s.step(warmup)
+    runs = [[] for _ in sims]
+    for _ in range(repeats):
+        for k, s in enumerate(sims):
+            t0 = time.perf_counter()
+            s.step(steps)
+            ti.sync()
+            runs[k].append(1000.0 * (time.perf_counter() - t0) / steps)
+    return [statistics.median(r) for r in runs], runs
+
+
 def write_outputs(out, table, json_path=None, md_path=None, plot_path=None, plot=None):
     """Write a bench's results as JSON, its table as Markdown and its plot as PNG; return the table."""
     if json_path:

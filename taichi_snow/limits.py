@@ -14,6 +14,8 @@ reaction's per-chunk sums over the faces and the snow's binning grid at the grid
 import math
 import os
 
+from . import snowfall
+
 MAX_SUBSTEPS = 4096          # the most substeps a step may take (simulation.py)
 MAX_PARTICLES = 2**31 - 1    # particle indices and counts are 32-bit ints in the kernels
 MAX_CELLS = 2**31 - 1        # so are the binning grids' cell indices
@@ -158,7 +160,6 @@ def check(parts: dict, counts: dict, memory: int | None = None):
 
 def scene_sizes(scene) -> dict:
     """The arguments of ``estimate`` and ``counts`` for a Scene object."""
-    from . import snowfall    # not at the top: the schema imports this module, snowfall the schema
     d, s = scene.domain, scene.snow
     extra = sum(box_particles(lo, hi, d.spacing) for lo, hi in scene.boxes())
     extra += sum(sphere_particles(m.radius, d.spacing) for m in scene.movers)

@@ -65,7 +65,6 @@ class Simulation:
         if seed is not None:
             scene = scene.replace(seed=int(seed))
         scene = resolve(scene)            # the quality preset's knobs; unchanged when quality is None
-        self.scene = scene
         self.arch_requested = arch
         runtime.ensure(arch, precision, threads)   # threads None: the live runtime's
         self.arch = runtime.current_arch_name()

@@ -81,10 +81,14 @@ class Snow:
             fill(self.vel, np.tile(self.respawn_velocity(), (self.count, 1)))
             fill(self.id, np.arange(self.count, dtype=np.int32))
         self.watchdog = None    # the Watchdog, which attaches itself: it checks each flake in this pass
-        self.checked = False    # ... and sets this
         # the per-chunk sums the flakes add their reaction into (the air's), or None
         self.sums = air.couple(self)
         self.sums_reaction = self.sums is not None
+
+    @property
+    def checked(self) -> bool:
+        """Whether a watchdog checks the flakes in this pass (compiled in)."""
+        return self.watchdog is not None
 
     def respawn_velocity(self):
         """A new flake starts at its still-air fall speed, g / (b sigma)."""

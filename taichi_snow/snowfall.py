@@ -65,6 +65,12 @@ def air_particle_mass(scene) -> float:
     return RHO_AIR * float(scene.domain.spacing) ** 3
 
 
+def reacts(reaction, concentration) -> bool:
+    """Whether the snow pushes on the air at all, from the keys as a scene file gives them (None:
+    not given): for the memory estimate, before the scene's volumes are known."""
+    return reaction > 0 if reaction is not None else concentration != 0
+
+
 def alpha_b(scene, solids=None) -> float:
     """Eq. 2.13's alpha_b, a flake's mass over an air particle's: `snow.reaction` where given, else
     the share of the snowfall's mass (the module's docstring); 0 without flakes."""

@@ -92,8 +92,6 @@ def finite(x):
 
 @ti.data_oriented
 class Watchdog:
-    in_snow_pass = True     # check the flakes in the snow pass, not in a scan of their own (bench: A/B)
-
     def __init__(self, sim):
         self.sim = sim
         self.size = tuple(float(s) + DOMAIN_SLACK for s in sim.scene.domain.size)
@@ -114,9 +112,8 @@ class Watchdog:
         self.serial_faces = runtime.serial(sum(int(np.prod(f.shape)) for f in self.faces))
         self.serial = runtime.serial(self.n_air + sim.snow.count)
         self.bound = speed_bound(sim.scene)
-        self.in_snow_pass = Watchdog.in_snow_pass and sim.snow.count > 0
-        if self.in_snow_pass:       # the flakes are checked in the snow pass (compiled in there)
-            sim.snow.watchdog, sim.snow.checked = self, True
+        if sim.snow.count > 0:         # the flakes are checked in the snow pass (compiled in there)
+            sim.snow.watchdog = self
         runtime.fill(self.failed_step, NONE)
         runtime.fill(self.first, np.full((2, len(QUANTITIES)), NONE, np.int32))
         runtime.fill(self.max_speed, self.bound)
@@ -225,8 +222,6 @@ class Watchdog:
         """The phase: flag step `step` if any air particle or face is non-finite, outside, or too
         fast (the flakes were checked in the snow pass)."""
         self._scan_air(step)
-        if ti.static(self.sim.snow.count > 0 and not self.in_snow_pass):
-            self._scan(self.sim.snow.pos, self.sim.snow.vel, self.sim.snow.count, self.sim.snow.count, 1, step, True)
 
     @ti.func
     def _scan_air(self, step):

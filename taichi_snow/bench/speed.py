@@ -411,7 +411,7 @@ def grid_markdown(out):
         ns = min(r["snow_ns_per_flake"] for r in big)
         L += ["", f"Snow phase on a grid: {ns:.1f} ns per flake at 1M flakes (target <= {GRID_SNOW_NS_TARGET:g}: "
               f"{'hit' if ns <= GRID_SNOW_NS_TARGET else 'missed'})."]
-    L += ["", "The roofline (bench/roofline.py): each phase's floor, its own data read and written once a step, "
+    L += ["", "The roofline (taichi_snow/bench/roofline.py): each phase's floor, its own data read and written once a step, "
           "against a streaming triad of that size timed in the same run; x floor is the phase's time over the "
           "floor's."]
     for r in out["grid_sizes"]:

@@ -14,7 +14,7 @@ import re
 
 import numpy as np
 
-from .. import limits
+from .. import limits, snowfall
 from ..cover import budget
 from . import schema, solid_files
 from .errors import SceneError
@@ -401,7 +401,7 @@ def sizes(s, ctx):
     args = dict(cells=d["cells"], spacing=sp, sides=d["sides"], air_model=s["air"]["model"],
                 air_reach=s["air"]["reach"], snow_count=snow["count"], snow_reach=snow["reach"],
                 collision_distance=snow["collision_distance"], extra_air=extra, air_cell=s["air"]["cell"],
-                reaction=snow["reaction"] if snow["reaction"] is not None else (snow["concentration"] != 0))
+                reaction=float(snowfall.reacts(snow["reaction"], snow["concentration"])))
     bad = limits.check(limits.estimate(**args), limits.counts(**args))
     if bad is not None:
         ctx.fail(*bad)

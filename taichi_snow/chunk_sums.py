@@ -11,10 +11,7 @@ the rows are added in order. The result is then the same bytes on any number of 
     sums.add(i, j, v)             # from owner i's item: v into target j (ti.func)
     total = sums.take(j)          # the rows added in order, and cleared (ti.func)
 
-With `ranged`, each chunk also keeps the span of targets its owners wrote (`cover`), and `take`
-reads only the rows whose span holds j (the others are zero, so the sum is the same): owners that
-are kept in target order (the flakes, sorted by cell) then cost about one row per target, not
-`chunks`. `reset()` clears the spans after the pass of takes.
+The grid's reaction keeps its rows over each chunk's slab of faces (grid/slab_sums.py).
 """
 import taichi as ti
 
@@ -23,11 +20,9 @@ from . import runtime
 
 @ti.data_oriented
 class ChunkSums:
-    def __init__(self, width: int, owners: int, targets: int, chunks: int, atomic: bool, serial: bool = False,
-                 ranged: bool = False):
+    def __init__(self, width: int, owners: int, targets: int, chunks: int, atomic: bool, serial: bool = False):
         """width: components of a sum; owners: items run; targets: sums kept; chunks: runs of
-        owners on the CPU (1 when `atomic`, or when `serial`: the whole loop is one run);
-        ranged: keep each chunk's span of targets (see the module's doc)."""
+        owners on the CPU (1 when `atomic`, or when `serial`: the whole loop is one run)."""
         self.atomic = bool(atomic)
         self.serial = bool(serial)
         self.chunks = 1 if (self.atomic or self.serial) else int(chunks)
@@ -35,11 +30,7 @@ class ChunkSums:
         self.chunk_len = max(1, -(-max(1, owners) // self.chunks))
         self.targets = max(1, targets)
         self.buf = runtime.vector(width, float, (self.chunks, self.targets))
-        self.ranged = bool(ranged) and self.chunks > 1
-        self.serial_take = runtime.serial(targets * (2 if self.ranged else self.chunks))   # the caller's take() loop
-        if self.ranged:   # [lo, hi] of the targets each chunk wrote; empty (lo > hi) after reset
-            self.span = runtime.vector(2, ti.i32, self.chunks)
-            runtime.fill(self.span, [[self.targets, -1]] * self.chunks)
+        self.serial_take = runtime.serial(targets * self.chunks)   # the caller's take() loop
 
     @ti.func
     def run(self, n, item: ti.template(), sub, dt):
@@ -67,30 +58,10 @@ class ChunkSums:
             self.buf[c, j] = self.buf[c, j] + v
 
     @ti.func
-    def cover(self, owner, lo, hi):
-        """Owner's adds went to targets in [lo, hi] (ranged; called from the owner's item)."""
-        if ti.static(self.ranged):
-            c = owner // self.chunk_len
-            s = self.span[c]
-            self.span[c] = ti.Vector([ti.min(s[0], lo), ti.max(s[1], hi)])
-
-    @ti.func
     def take(self, j):
         """Target j's sum, the rows added in order; the rows are cleared for the next pass."""
         s = ti.Vector([0.0] * self.width)
         for c in range(self.chunks):
-            inside = True
-            if ti.static(self.ranged):
-                inside = self.span[c][0] <= j and j <= self.span[c][1]
-            if inside:
-                s += self.buf[c, j]
-                self.buf[c, j] = ti.Vector([0.0] * self.width)
+            s += self.buf[c, j]
+            self.buf[c, j] = ti.Vector([0.0] * self.width)
         return s
-
-    @ti.func
-    def reset(self):
-        """After the pass of takes: every chunk's span empty again (ranged)."""
-        if ti.static(self.ranged):
-            ti.loop_config(serialize=True)
-            for c in range(self.chunks):
-                self.span[c] = ti.Vector([self.targets, -1])

@@ -49,7 +49,8 @@ CELL_BYTES = 2 * INT         # per grid cell: cell_count and cell_start
 GRID_FLOATS_PER_CELL = 46
 GRID_CELL_BYTES = GRID_FLOATS_PER_CELL * FLOAT   # 368 B (184 B at f32)
 # The snow's reaction on the grid (grid/coupling.py): per face, one float for each of the per-chunk
-# sums' rows (chunk_sums.ChunkSums(1, flakes, faces, chunks)), when the scene reacts.
+# sums' rows (chunk_sums.ChunkSums(1, flakes, faces, chunks)), when the scene reacts; their outlier
+# lists are counted per flake (grid/slab_sums.outlier_bytes).
 GRID_REACTION_FACE_BYTES = CHUNKS * FLOAT
 MAX_GRID_AXIS = 4096         # cells per axis, whatever the other axes: a 32-bit index along any axis
                              # then never nears its bound (the total faces are bounded by MAX_CELLS)

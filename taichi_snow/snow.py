@@ -243,6 +243,7 @@ class Snow:
             self.bins.build()
             for f, tmp in ((self.pos, self.tmp_vec), (self.vel, self.tmp_vec), (self.id, self.tmp_id)):
                 self.bins.reorder(f, tmp)
+            self.air.sorted()
 
     def order(self):
         """The original index of the flake in each slot."""

@@ -25,7 +25,8 @@ For the step:
   - `phases()`: the air's phases before the snow; `reaction_phases()`: after the snow and the
     cover (the reaction applied); `couple(snow)`: called once by the snow, returns the per-chunk
     sums its flakes add their reaction into (chunk_sums.ChunkSums), or None.
-  - `sort_cell`: the cell by which the flakes are sorted for locality, or None (not sorted).
+  - `sort_cell`: the cell by which the flakes are sorted for locality, or None (not sorted);
+    `sorted()`: called (host) after each sort, for what the air keeps of the flakes' order.
   - `substeps(dt, stable) -> int`: the least substeps this air needs for a step of dt;
     `max_speed()`: its fastest speed now, m/s.
 For the readouts:
@@ -87,6 +88,9 @@ class AirModel:
     def couple(self, snow):
         self.snow = snow
         return None
+
+    def sorted(self):
+        pass
 
     def phases(self) -> list:
         return []

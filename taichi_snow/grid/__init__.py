@@ -36,15 +36,17 @@ def speed_scales(scene, alpha=None) -> dict:
 
 def estimate(cells, spacing, sides, snow_count, air_cell, reaction, **_) -> dict:
     """Bytes of the grid's fields (limits.estimate): its cells, the reaction's per-chunk sums over the
-    faces, and the flakes' sort bins at the grid's cell."""
+    faces and their outlier lists, and the flakes' sort bins at the grid's cell."""
     import math
 
-    from ..limits import CELL_BYTES, GRID_CELL_BYTES, GRID_REACTION_FACE_BYTES, domain_box, grid_cells, grid_faces, grid_shape
+    from ..limits import CHUNKS, CELL_BYTES, GRID_CELL_BYTES, GRID_REACTION_FACE_BYTES, domain_box, grid_cells, grid_faces, grid_shape
+    from .slab_sums import outlier_bytes
     size, periodic = domain_box(cells, spacing, sides)
     shape = grid_shape(size, air_cell or spacing)
     out = math.prod(shape) * GRID_CELL_BYTES
     if reaction > 0 and snow_count > 0:
         out += grid_faces(shape, periodic) * GRID_REACTION_FACE_BYTES
+        out += outlier_bytes(snow_count, CHUNKS)
     if snow_count > 1:   # the flakes are sorted by the grid's cells (bins.Bins at min(h))
         out += grid_cells(size, min(s / n for s, n in zip(size, shape)), periodic) * CELL_BYTES
     return {"air.cell": out}

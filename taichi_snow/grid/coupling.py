@@ -8,15 +8,16 @@ with the same weights (the transposed interpolation), so air and snow exchange m
 
 (a flake's mass is alpha_b times one air particle's, rho_air spacing^3, as in the particle model;
 impulse landing on a wall or solid face goes to the solid, whose faces the next enforce resets).
-The sums are chunk_sums.ChunkSums over the faces: on the CPU per chunk of flakes, each chunk one
-serial run writing its own row, the rows added in order (the same bytes on any thread count); on
-a GPU one row, by atomics.
+The sums are grid/slab_sums.SlabSums over the faces: on the CPU per chunk of flakes, each chunk one
+serial run writing its own row over its slab of faces (and a list of the faces outside it), the
+rows and then the lists added in order (the same bytes on any thread count); on a GPU one row, by
+atomics.
 """
 import numpy as np
 import taichi as ti
 
-from ..chunk_sums import ChunkSums
 from .mac import face_shape
+from .slab_sums import SlabSums
 
 
 @ti.data_oriented
@@ -36,7 +37,9 @@ class Coupling:
         hx, hy, hz = self.fluid.h
         self.volume_ratio = float(spacing) ** 3 / (hx * hy * hz)     # a flake's air-particle volume, in cells
         self.atomic = Coupling.force_atomic or cfg.atomic
-        self.sums = (ChunkSums(1, count, self.n_faces, cfg.chunks, self.atomic, serial, ranged=True)
+        self.sizes = tuple(sizes)
+        self.sums = (SlabSums(air.snow.pos, count, self.n_faces, cfg.chunks, self.atomic, serial,
+                              nx=max(s[0] for s in shapes), hx=self.fluid.h[0], periodic_x=self.fluid.periodic[0])
                      if self.reacts else None)
 
     @ti.func
@@ -64,22 +67,38 @@ class Coupling:
     @ti.func
     def splat(self, i, idx, frac, J):
         """Flake i's drag impulse J (velocity change) onto the faces that gave it the wind, with
-        the same weights; the chunk's span of faces grows to hold them."""
-        lo, hi = self.n_faces, -1
+        the same weights."""
         for a in ti.static(range(3)):
             for d in ti.static(ti.grouped(ti.ndrange(2, 2, 2))):
-                j = self.face_index(a, idx[a, d[0]], idx[a, 2 + d[1]], idx[a, 4 + d[2]])
-                self.sums.add(i, j, ti.Vector([self.weight(frac, a, d) * J[a]]))
-                lo, hi = ti.min(lo, j), ti.max(hi, j)
-        self.sums.cover(i, lo, hi)
+                x = idx[a, d[0]]
+                j = self.face_index(a, x, idx[a, 2 + d[1]], idx[a, 4 + d[2]])
+                self.sums.add(i, x, j, self.weight(frac, a, d) * J[a])
 
     @ti.func
     def reaction(self, alpha_b):
         """du_face = -alpha_b (spacing^3 / (hx hy hz)) sum_i w_face J_i; the sums are cleared."""
         c = -alpha_b * self.volume_ratio
+        self.sums.begin_take()
         for a in ti.static(range(3)):
             ti.loop_config(serialize=self.sums.serial_take)
             for I in ti.grouped(ti.ndrange(*self.face_shapes[a])):
-                s = self.sums.take(self.face_index(a, I[0], I[1], I[2]))
-                self.fluid.u[a][I] += c * s[0]
+                s = self.sums.take(I[0], self.face_index(a, I[0], I[1], I[2]))
+                self.fluid.u[a][I] += c * s
+        if ti.static(self.sums.slabbed):     # then the faces outside the slabs, list by list in order
+            ti.loop_config(serialize=True)
+            for k in range(self.sums.chunks):
+                for e in range(self.sums.count[k]):
+                    j, v = self.sums.outlier(k, e)
+                    self.add_face(j, c * v)
         self.sums.reset()
+
+    @ti.func
+    def add_face(self, j, dv):
+        """dv onto the face of flat index j (face_index's inverse)."""
+        for a in ti.static(range(3)):
+            lo = ti.static(self.offsets[a])
+            if lo <= j and j < lo + ti.static(self.sizes[a]):
+                n = ti.static(self.face_shapes[a])
+                r = j - lo
+                I = ti.Vector([r // (n[1] * n[2]), (r // n[2]) % n[1], r % n[2]])
+                self.fluid.u[a][I] += dv

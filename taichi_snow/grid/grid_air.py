@@ -244,6 +244,11 @@ class GridAir(AirModel):
             self.sums = self.coupling.sums
         return self.sums
 
+    def sorted(self):
+        """The flakes were sorted: each chunk's slab of faces for the reaction's sums (grid/slab_sums.py)."""
+        if self.reacts:
+            self.sums.home(self.snow.count)
+
     @ti.func
     def react(self, t, dt, sub, step):
         """The impulses, added to the faces before the next projection (grid/coupling.py)."""
@@ -392,4 +397,6 @@ class GridAir(AirModel):
         out.update({"grid.solid": self.fluid.solid, "grid.solid_vel": self.fluid.solid_vel})
         if self.n_movers:
             out.update({"grid.mover_centre": self.centre, "grid.mover_vel": self.centre_vel})
+        if self.reacts:
+            out.update({f"grid.reaction_{k}": f for k, f in self.sums.fields().items()})
         return out

@@ -83,7 +83,7 @@ class Coupling:
             ti.loop_config(serialize=self.sums.serial_take)
             for I in ti.grouped(ti.ndrange(*self.face_shapes[a])):
                 s = self.sums.take(I[0], self.face_index(a, I[0], I[1], I[2]))
-                self.fluid.u[a][I] += c * s
+                self.fluid.u[a][I] = self.fluid.u[a][I] + c * s   # (a plain store: += is atomic)
         if ti.static(self.sums.slabbed):     # then the faces outside the slabs, list by list in order
             ti.loop_config(serialize=True)
             for k in range(self.sums.chunks):
@@ -101,4 +101,4 @@ class Coupling:
                 n = ti.static(self.face_shapes[a])
                 r = j - lo
                 I = ti.Vector([r // (n[1] * n[2]), (r // n[2]) % n[1], r % n[2]])
-                self.fluid.u[a][I] += dv
+                self.fluid.u[a][I] = self.fluid.u[a][I] + dv

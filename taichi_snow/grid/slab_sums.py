@@ -85,8 +85,8 @@ class SlabSums:
             self.rows.add(owner, j, ti.Vector([v]))
         else:
             c = owner // self.chunk_len
-            if (self.mask[x] >> c) & 1:
-                self.rows.buf[c, j][0] += v
+            if (self.mask[x] >> c) & 1:      # (plain stores: += on a field is an atomic add)
+                self.rows.buf[c, j][0] = self.rows.buf[c, j][0] + v
             else:
                 k = self.count[c]
                 if k < self.cap:
@@ -95,7 +95,7 @@ class SlabSums:
                     self.count[c] = k + 1
                 else:
                     self.wide[c] = 1
-                    self.rows.buf[c, j][0] += v
+                    self.rows.buf[c, j][0] = self.rows.buf[c, j][0] + v
 
     @ti.func
     def begin_take(self):

@@ -26,8 +26,9 @@ class Advection:
         self.mac = scheme == "maccormack"
         from .. import runtime
         shapes = fluid.face_shapes
+        self.extent = tuple(max(s[b] for s in shapes) for b in range(3))   # each_face's loop
         self.tmp = tuple(runtime.field(float, s) for s in shapes)     # u^ (and the diffused u)
-        if self.mac:
+        if self.mac:       # MacCormack's corrected u, and the limiter's range
             self.back = tuple(runtime.field(float, s) for s in shapes)
             self.lo = tuple(runtime.field(float, s) for s in shapes)
             self.hi = tuple(runtime.field(float, s) for s in shapes)
@@ -62,54 +63,78 @@ class Advection:
         return lo, hi
 
     @ti.func
-    def advect(self, dt):
+    def each_face(self, body: ti.template(), dt):
+        """body(a, I, dt) for every face I of every component a, in one parallel loop over the
+        cells (the three faces of a cell together: one launch, and the neighbours they read are
+        near in memory), with the extra faces of the wall axes in the last layer."""
         f = self.f
-        for a in ti.static(range(3)):
-            ti.loop_config(serialize=self.serial)
-            for I in ti.grouped(ti.ndrange(*f.face_shapes[a])):
-                v = f.u[a][I]
-                if f.face_free(a, I):
-                    p0 = self.departure(a, I, dt)
-                    v = f.sample_comp(a, f.u[a], p0)
-                    if ti.static(self.mac):
-                        self.lo[a][I], self.hi[a][I] = self.range_at(a, f.u[a], p0)
-                self.tmp[a][I] = v
-        if ti.static(self.mac):
+        ti.loop_config(serialize=self.serial)
+        for I in ti.grouped(ti.ndrange(*self.extent)):
             for a in ti.static(range(3)):
-                ti.loop_config(serialize=self.serial)
-                for I in ti.grouped(ti.ndrange(*f.face_shapes[a])):
-                    if f.face_free(a, I):
-                        p1 = self.departure(a, I, -dt)
-                        self.back[a][I] = f.sample_comp(a, self.tmp[a], p1)
-            for a in ti.static(range(3)):
-                ti.loop_config(serialize=self.serial)
-                for I in ti.grouped(ti.ndrange(*f.face_shapes[a])):
-                    if f.face_free(a, I):
-                        v = self.tmp[a][I] + 0.5 * (f.u[a][I] - self.back[a][I])
-                        self.tmp[a][I] = ti.min(ti.max(v, self.lo[a][I]), self.hi[a][I])
-        self.copy_back()
+                inside = True
+                for b in ti.static(range(3)):
+                    if ti.static(f.face_shapes[a][b] < self.extent[b]):
+                        inside = inside and I[b] < f.face_shapes[a][b]
+                if inside:
+                    body(a, I, dt)
 
     @ti.func
-    def copy_back(self):
+    def forward(self, a: ti.template(), I, dt):
+        """u^ = u at the departure point (and MacCormack's limiter range there)."""
         f = self.f
-        for a in ti.static(range(3)):
-            ti.loop_config(serialize=self.serial)
-            for I in ti.grouped(ti.ndrange(*f.face_shapes[a])):
-                f.u[a][I] = self.tmp[a][I]
+        v = f.u[a][I]
+        if f.face_free(a, I):
+            p0 = self.departure(a, I, dt)
+            v = f.sample_comp(a, f.u[a], p0)
+            if ti.static(self.mac):
+                self.lo[a][I], self.hi[a][I] = self.range_at(a, f.u[a], p0)
+        self.tmp[a][I] = v
+
+    @ti.func
+    def corrected(self, a: ti.template(), I, dt):
+        """MacCormack: u_ = u^ traced forward in time, then u^ + (u - u_) / 2 clamped to the
+        forward step's range, into `back` (u^ itself on the faces that do not move)."""
+        f = self.f
+        v = self.tmp[a][I]
+        if f.face_free(a, I):
+            back = f.sample_comp(a, self.tmp[a], self.departure(a, I, -dt))
+            v = ti.min(ti.max(v + 0.5 * (f.u[a][I] - back), self.lo[a][I]), self.hi[a][I])
+        self.back[a][I] = v
+
+    @ti.func
+    def copy(self, a: ti.template(), I, dt):
+        """u = the pass's result: u^ (tmp), or MacCormack's corrected one (back)."""
+        if ti.static(self.mac):
+            self.f.u[a][I] = self.back[a][I]
+        else:
+            self.f.u[a][I] = self.tmp[a][I]
+
+    @ti.func
+    def copy_tmp(self, a: ti.template(), I, dt):
+        self.f.u[a][I] = self.tmp[a][I]
+
+    @ti.func
+    def advect(self, dt):
+        self.each_face(self.forward, dt)
+        if ti.static(self.mac):
+            self.each_face(self.corrected, dt)
+        self.each_face(self.copy, dt)
+
+    @ti.func
+    def viscous(self, a: ti.template(), I, dt):
+        """u + nu dt lap u, the walls' ghosts included."""
+        f = self.f
+        v = f.u[a][I]
+        if f.face_free(a, I):
+            lap = 0.0
+            for b in ti.static(range(3)):
+                e = ti.Vector([1 if c == b else 0 for c in range(3)])
+                lap += (f.ghost_value(a, f.u[a], I + e) + f.ghost_value(a, f.u[a], I - e)
+                        - 2.0 * v) * ti.static(1.0 / f.h[b] ** 2)
+            v += self.nu * dt * lap
+        self.tmp[a][I] = v
 
     @ti.func
     def diffuse(self, dt):
-        f = self.f
-        for a in ti.static(range(3)):
-            ti.loop_config(serialize=self.serial)
-            for I in ti.grouped(ti.ndrange(*f.face_shapes[a])):
-                v = f.u[a][I]
-                if f.face_free(a, I):
-                    lap = 0.0
-                    for b in ti.static(range(3)):
-                        e = ti.Vector([1 if c == b else 0 for c in range(3)])
-                        lap += (f.ghost_value(a, f.u[a], I + e) + f.ghost_value(a, f.u[a], I - e)
-                                - 2.0 * v) * ti.static(1.0 / f.h[b] ** 2)
-                    v += self.nu * dt * lap
-                self.tmp[a][I] = v
-        self.copy_back()
+        self.each_face(self.viscous, dt)
+        self.each_face(self.copy_tmp, dt)

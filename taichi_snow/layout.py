@@ -161,7 +161,7 @@ def build(scene, solids=None) -> Layout:
     mask = np.zeros(len(pos), np.uint32)
     free = np.flatnonzero(kind == FREE)
     for w_index, w in enumerate(scene.wind):
-        if w.type == "global":
+        if w.type != "local":          # global and boundary_layer: a seeded fraction of the free air
             chosen = rng.permutation(free)[: int(round(w.fraction * len(free)))]
             mask[chosen] |= np.uint32(1 << w_index)
 

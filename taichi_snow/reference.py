@@ -11,6 +11,7 @@ from .domain import min_image, periodic_axes
 from .layout import BUILDING, FREE, MOVER, WALL, path_point
 from .physics import GRAVITY, scene_drag
 from .snowfall import alpha_b as snowfall_alpha_b
+from .wind import profile_factor
 
 
 def _tree(points, size, periodic, reach):
@@ -32,17 +33,19 @@ def _confine(p, u, size, periodic):
 def wind_accel(scene, mask, p, u, t):
     f = np.zeros_like(p)
     for w, s in enumerate(scene.wind):
-        if s.type == "global":
+        if s.type != "local":
             on = (mask >> np.uint32(w)) & np.uint32(1) != 0
         elif hasattr(s.region, "max"):
             on = np.all((p >= s.region.min) & (p <= s.region.max), axis=1)
         else:
             on = ((p - s.region.center) ** 2).sum(1) <= s.region.radius ** 2
-        g = np.asarray(s.velocity if s.velocity is not None else s.force, float)
+        g = s.vector()
+        if s.type == "boundary_layer":    # the log law's target at each particle's height
+            g = g * profile_factor(p[:, 1:2], s.height, s.roughness)
         if s.gust is not None:
             g = g * (1.0 + s.gust.amplitude * np.sin(2 * np.pi * t / s.gust.period))
         g = np.broadcast_to(g, p.shape)
-        if s.velocity is not None:
+        if s.velocity is not None or s.type == "boundary_layer":
             g = (g - u) / s.relax
         f[on] += g[on]
     return f

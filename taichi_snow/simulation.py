@@ -211,7 +211,7 @@ class Simulation:
         w = self.wind
         if w is None or w.n == 0:
             return
-        base = np.array([s.velocity if s.velocity is not None else s.force for s in self.scene.wind], float)
+        base = np.array([s.vector() for s in self.scene.wind], float)
         a = np.radians(turn_degrees)
         rot = np.array([[np.cos(a), 0, np.sin(a)], [0, 1, 0], [-np.sin(a), 0, np.cos(a)]])
         fill(w.vec, np.pad(base @ rot.T, ((0, w.vec.shape[0] - len(base)), (0, 0))))

@@ -46,15 +46,20 @@ class SimulationDiverged(RuntimeError):
 
 
 def speed_scales(scene, strength: float = 1.0, alpha=None, b=None) -> dict:
-    """The speeds a scene sets, in m/s: each wind's velocity (or force x relax, with its gust,
+    """The speeds a scene sets, in m/s: each wind's velocity (or force x relax; a boundary layer's
+    log law at the domain's top; with its gust,
     times `strength`), each mover's speed, the snow's fall speed (g / (b sigma); with no drag,
     free fall from the top), and the air model's own (its package's speed_scales: the particle
     air's waves). alpha and b: live values, else the scene's."""
     from . import air as air_models
     from .physics import GRAVITY, scene_drag, scene_sigma
     out = {}
+    from .wind import profile_factor
     for k, w in enumerate(scene.wind):
-        v = w.velocity if w.velocity is not None else np.asarray(w.force) * w.relax
+        if w.type == "boundary_layer":     # the log law's fastest, at the domain's top
+            v = w.vector() * float(profile_factor(scene.domain.size[1], w.height, w.roughness))
+        else:
+            v = w.velocity if w.velocity is not None else np.asarray(w.force) * w.relax
         amp = 1.0 + (abs(w.gust.amplitude) if w.gust is not None else 0.0)
         out[f"wind[{k}]"] = float(np.linalg.norm(v)) * amp * abs(float(strength))
     for k, m in enumerate(scene.movers):

@@ -8,6 +8,15 @@ scaled by `strength`, so a UI can change them without a recompile.
 `accel` drives one air particle; `face_accel` drives one face of the grid air (grid/grid_air.py),
 where a global source acts on every fluid face at `fraction` of its strength (the same
 domain-mean forcing as on `fraction` of the particles) and a local one on the faces in its region.
+
+A `boundary_layer` source is the surface layer's log law,
+
+    U(y) = (u* / kappa) ln((y + z0) / z0),   u* = kappa speed / ln((height + z0) / z0),
+
+along its direction (`vec` holds speed * direction, so set_wind turns and scales it as any other).
+On the particle air it is a `velocity` target of that profile on a `fraction` of the free air; the
+grid holds its flow rate by a body force and gives its walls the log law's stress instead
+(grid/boundary_layer.py), so `face_accel` leaves it out.
 """
 import math
 
@@ -17,6 +26,18 @@ import taichi as ti
 from . import runtime
 
 from .runtime import fill
+
+
+def profile_factor(y, height, roughness):
+    """U(y) / speed of the log law (y, m, over the ground; 0 at and under it); NumPy."""
+    y = np.maximum(np.asarray(y, float), 0.0)
+    return np.log((y + roughness) / roughness) / math.log((height + roughness) / roughness)
+
+
+def friction_velocity(speed, height, roughness) -> float:
+    """u* = kappa speed / ln((height + z0) / z0), m/s."""
+    from .scene.schema import KARMAN
+    return KARMAN * speed / math.log((height + roughness) / roughness)
 
 
 @ti.func
@@ -34,9 +55,13 @@ class Wind:
         self.type = tuple(s.type for s in sources)
         self.shape = tuple("box" if s.type == "local" and hasattr(s.region, "max") else
                            "sphere" if s.type == "local" else "" for s in sources)
-        self.target = tuple(s.velocity is not None for s in sources)
         self.relax = tuple(float(s.relax) for s in sources)
-        self.fraction = tuple(float(s.fraction) if s.type == "global" else 1.0 for s in sources)
+        self.fraction = tuple(float(s.fraction) if s.type != "local" else 1.0 for s in sources)
+        self.layered = tuple(s.type == "boundary_layer" for s in sources)
+        # per source, the log law's (height, z0); None on the others
+        self.law = tuple((float(s.height), float(s.roughness)) if s.type == "boundary_layer" else None
+                         for s in sources)
+        self.target = tuple(s.velocity is not None or s.type == "boundary_layer" for s in sources)
         self.has_gust = tuple(s.gust is not None for s in sources)
         self.gust = tuple((float(s.gust.period), float(s.gust.amplitude)) if s.gust else (1.0, 0.0) for s in sources)
         m = max(1, self.n)
@@ -47,7 +72,7 @@ class Wind:
         fill(self.strength, 1.0)
         vec, lo, hi = np.zeros((m, 3)), np.zeros((m, 3)), np.zeros((m, 3))
         for w, s in enumerate(sources):
-            vec[w] = s.velocity if s.velocity is not None else s.force
+            vec[w] = s.vector()
             if self.shape[w] == "box":
                 lo[w], hi[w] = s.region.min, s.region.max
             elif self.shape[w] == "sphere":
@@ -66,6 +91,15 @@ class Wind:
         return g
 
     @ti.func
+    def profile(self, w: ti.template(), y):
+        """Source w's log law at height y: U(y) / speed (1 on the sources without one)."""
+        out = 1.0
+        if ti.static(self.layered[w]):
+            height, z0 = ti.static(self.law[w])
+            out = ti.log((ti.max(y, 0.0) + z0) / z0) * ti.static(1.0 / math.log((height + z0) / z0))
+        return out
+
+    @ti.func
     def inside(self, w: ti.template(), p):
         """Whether p lies in local source w's region (box or sphere)."""
         on = False
@@ -81,14 +115,14 @@ class Wind:
         f = ti.Vector([0.0, 0.0, 0.0])
         for w in ti.static(range(self.n)):
             on = False
-            if ti.static(self.type[w] == "global"):
+            if ti.static(self.type[w] != "local"):    # global and boundary_layer: the chosen fraction
                 on = (mask >> ti.u32(w)) & ti.u32(1) != ti.u32(0)
             elif ti.static(self.shape[w] == "box"):
                 on = inside_box(p, self.lo[w], self.hi[w])
             else:
                 on = (p - self.lo[w]).norm_sqr() <= self.hi[w][0] ** 2
             if on:
-                g = self.source(w, t)
+                g = self.source(w, t) * self.profile(w, p[1])
                 if ti.static(self.target[w]):
                     if ti.static(self.exact):   # u -> g exactly over dt: stable for any dt/relax
                         g = (g - u) * (-ti.math.exp(-dt / ti.static(self.relax[w])) + 1.0) / dt
@@ -107,19 +141,20 @@ class Wind:
         / relax))), explicitly with paper."""
         f = 0.0
         for w in ti.static(range(self.n)):
-            on = True
-            if ti.static(self.type[w] != "global"):
-                on = self.inside(w, p)
-            if on:
-                g = self.source(w, t)[a]
-                s = ti.static(self.fraction[w])
-                if ti.static(self.target[w]):
-                    rate = ti.static(s / self.relax[w])
-                    if ti.static(self.exact):
-                        g = (g - u) * (-ti.math.exp(-rate * dt) + 1.0) / dt
+            if ti.static(not self.layered[w]):     # the grid holds a boundary layer's flow rate itself
+                on = True
+                if ti.static(self.type[w] == "local"):
+                    on = self.inside(w, p)
+                if on:
+                    g = self.source(w, t)[a]
+                    s = ti.static(self.fraction[w])
+                    if ti.static(self.target[w]):
+                        rate = ti.static(s / self.relax[w])
+                        if ti.static(self.exact):
+                            g = (g - u) * (-ti.math.exp(-rate * dt) + 1.0) / dt
+                        else:
+                            g = (g - u) * rate
                     else:
-                        g = (g - u) * rate
-                else:
-                    g = g * s
-                f += g
+                        g = g * s
+                    f += g
         return f

@@ -6,8 +6,10 @@ The meanings (scenes/README.md):
     faces inside its region at full strength (wind.Wind.face_accel); gusts as for particles;
   - a building's solid cells are those whose centre lies in its box; a box that covers no cell
     centre makes solid the one cell holding its centre, so no building vanishes;
-  - the snow's dispersion by the eddies smaller than a cell: a random walk of diffusivity
-    K = (C_s Delta)^2 |S| (grid/turbulence.py; `air.smagorinsky` = C_s, 0 switches it off);
+  - the eddies smaller than a cell, nu_t = (C_s Delta)^2 |S| (grid/turbulence.py): in the momentum
+    with `air.turbulence: smagorinsky`, and in the snow's random walk of diffusivity K = nu_t / Sc_t
+    (`air.smagorinsky` = C_s, 0 switches the walk off);
+  - a boundary_layer wind: its flow rate held by a body force, and rough walls (grid/boundary_layer.py);
   - a mover is a solid sphere of radius max(radius, 0.5 min(h)) centred on its path point at the
     end of the substep: the cells whose centre it holds are solid with its velocity, which the
     projection imposes on their faces, so the flow goes round it and leaves a wake.
@@ -27,9 +29,10 @@ from ..layout import path_point
 from ..paths import Paths
 from ..runtime import fill
 from ..step import Phase
+from .boundary_layer import BoundaryLayer
 from .coupling import Coupling
 from .fluid import Fluid, grid_shape
-from .turbulence import Dispersion
+from .turbulence import Eddies
 
 GRID_CFL = 1.0         # the largest displacement in a substep, in cells (air or mover)
 CELL_NS = 10           # per cell and substep, for choosing serial loops
@@ -88,13 +91,14 @@ class GridAir(AirModel):
         self.near_height = 0.5 * self.h[1]         # the lowest fluid cells' centres over flat ground
         self.near_cell = (self.h[0], self.h[2])
         self.wind = wind
-        self.has_wind = wind is not None and wind.n > 0
+        self.has_wind = wind is not None and not all(wind.layered)   # sources face_accel drives
         self.collides = cfg.collides
         self.serial_cells = runtime.serial(int(np.prod(self.shape)), CELL_NS)
         self.serial_faces = runtime.serial(3 * int(np.prod(self.shape)), CELL_NS)
         self.disperses = scene.snow.count > 0 and float(air.smagorinsky) > 0   # the snow's subgrid random walk
-        self.dispersion = (Dispersion(self.fluid, self.serial_cells, float(air.smagorinsky))
-                           if self.disperses else None)
+        self.turbulent = air.turbulence == "smagorinsky"                       # the eddy viscosity in the air
+        self.eddies = (Eddies(self.fluid, self.serial_cells, float(air.smagorinsky), momentum=self.turbulent)
+                       if self.disperses or self.turbulent else None)
         cd = float(scene.snow.collision_distance)
         self.cd = cd
         fixed = building_cells(self.boxes, self.shape, self.h)
@@ -120,6 +124,15 @@ class GridAir(AirModel):
             solid, solid_vel = self._mover_cells(solid, solid_vel, centres, vels)
         fill(self.fluid.solid, solid)
         fill(self.fluid.solid_vel, solid_vel)
+        # a boundary_layer wind: its flow rate held, rough walls, and the faces start at its profile
+        layer = [k for k, w in enumerate(scene.wind) if w.type == "boundary_layer"]
+        self.layer = (BoundaryLayer(self.fluid, wind, layer[0], (solid == BUILDING) | (solid == GROUND),
+                                    self.serial_faces)
+                      if layer else None)
+        if self.layer is not None:
+            w = scene.wind[layer[0]]
+            for f, u in zip(self.fluid.u, self.layer.initial_faces(w.speed * np.asarray(w.direction, float))):
+                fill(f, u)
 
     # -- the initial state, in NumPy (kernels cannot run before the fields exist) ------------------
     def _movers_at(self, scene, t):
@@ -226,7 +239,7 @@ class GridAir(AirModel):
         """The flake at p moved by its random walk in the unresolved eddies (grid/turbulence.py)."""
         q = p
         if ti.static(self.disperses):
-            q = p + self.dispersion.dispersal(p, uniform3(self.snow.id[i], sub, 2, self.seed), dt)
+            q = p + self.eddies.dispersal(p, uniform3(self.snow.id[i], sub, 2, self.seed), dt)
         return q
 
     # -- the cover's side (cover/erosion.py) ------------------------------------------------------
@@ -311,12 +324,17 @@ class GridAir(AirModel):
         out.append(Phase("advect", "air", self.fluid.advect, f"u <- u(x - u dt), {self.fluid.advection}"))
         if self.fluid.viscosity > 0:
             out.append(Phase("diffuse", "air", self.fluid.diffuse, "u += nu dt lap u (explicit)"))
+        if self.turbulent:
+            out.append(Phase("eddy viscosity", "air", self.eddies.viscous,
+                             "u += dt div(nu_t grad u), nu_t = (C_s Delta)^2 |S| (no flux through walls)"))
+        if self.layer is not None:       # the rough walls, then the flow rate's hold, before the projection
+            out += self.layer.phases(Phase)
         out.append(Phase("enforce", "air", self.fluid.enforce, "solid and wall faces take the solid's velocity"))
         out.append(Phase("project", "air", self.project, "lap p = div u / dt, u -= dt grad p (to tolerance)",
                          host=True))
-        if self.disperses:
-            out.append(Phase("grid eddies", "air", self.dispersion.update,
-                             "K = (C_s Delta)^2 |S| / Sc_t on fluid cells, for the snow's random walk"))
+        if self.eddies is not None:
+            out.append(Phase("grid eddies", "air", self.eddies.update,
+                             "nu_t = (C_s Delta)^2 |S| on fluid cells, for the air and the snow's random walk (K = nu_t / Sc_t)"))
         return out
 
     # -- the step's limits and the readouts (host) ---------------------------------------------------

@@ -1,4 +1,5 @@
-"""The snow's dispersion by the eddies the grid does not resolve (a random-displacement model).
+"""The eddies the grid does not resolve: Smagorinsky's eddy viscosity, in the momentum equation
+(`air.turbulence: smagorinsky`) and in the snow's dispersion (a random-displacement model).
 
 A flake reads the wind interpolated from cells of size h, so it follows the resolved flow exactly;
 the eddies smaller than a cell, which in real air scatter it, are missing, and where the resolved
@@ -16,6 +17,14 @@ of that diffusion (Legg & Raupach 1982; Wilson & Sawford 1996, Boundary-Layer Me
 the drift grad K keeping well-mixed snow well mixed where K varies. K is 0 outside the fluid (solid
 cells and the fixed layers' still air). xi comes from rng.uniform3 (per flake, substep and seed),
 so the run is the same on any thread count. In still or uniform air |S| = 0 and nothing changes.
+
+The momentum (`viscous`) takes the same nu_t: u_a += dt sum_b d_b(nu_t d_b u_a), explicit, nu_t
+between two faces the mean of the cells around their midpoint. It is damped at the walls by taking
+no flux through them: at the ground, the roofs and the solids' faces the wall function gives the
+stress (grid/boundary_layer.py), and at a rough wall in air (y+ = y u*/nu ~ 1e4 at the first cell,
+so van Driest's damping, 1 - exp(-y+/26), is 1 there) the mixing length C_s Delta is not cut by the
+wall distance either (kappa y > C_s Delta from half a cell up for C_s < 0.8). nu_t is capped at
+the explicit step's stability limit, NU_SAFETY / (dt sum_b 2 / h_b^2).
 """
 import math
 
@@ -26,19 +35,27 @@ from .mac import wrap_index
 
 SMAGORINSKY = 0.17       # C_s, Lilly's value for isotropic turbulence
 SCHMIDT = 1.0            # Sc_t: the snow mixes like momentum
+NU_SAFETY = 0.5          # the eddy viscosity's cap, as a share of the explicit step's stability limit
 UNIT_VARIANCE = math.sqrt(3.0)   # 2 U - 1 for U uniform on [0, 1) has variance 1/3
 
 
 @ti.data_oriented
-class Dispersion:
-    def __init__(self, fluid, serial: bool, c_s: float = SMAGORINSKY, schmidt: float = SCHMIDT):
+class Eddies:
+    def __init__(self, fluid, serial: bool, c_s: float = SMAGORINSKY, schmidt: float = SCHMIDT,
+                 momentum: bool = False):
+        """momentum: the eddy viscosity acts on the air (the `viscous` phase), not only on the snow."""
         self.f = fluid
         self.shape = fluid.shape
         self.h = tuple(float(x) for x in fluid.h)
         delta = (self.h[0] * self.h[1] * self.h[2]) ** (1.0 / 3.0)
-        self.coef = (c_s * delta) ** 2 / schmidt          # K = coef |S|
+        self.coef = (c_s * delta) ** 2                    # nu_t = coef |S|
+        self.inv_schmidt = 1.0 / schmidt                  # K = nu_t / Sc_t
+        self.momentum = bool(momentum)
         self.serial = serial
-        self.K = runtime.field(float, self.shape)         # cell-centred diffusivity, m^2/s
+        self.nu = runtime.field(float, self.shape)        # cell-centred eddy viscosity, m^2/s
+        if self.momentum:
+            self.tmp = tuple(runtime.field(float, s) for s in fluid.face_shapes)
+            self.stiffness = sum(2.0 / h ** 2 for h in self.h)   # the explicit limit: dt nu_t stiffness <= 1
         # (dt, 2 dt), made once per substep before the flakes read them: fast_math may regroup a
         # product of loop invariants differently in the fused and the profiled step (see snow.py)
         self.dts = runtime.vector(2, float, ())
@@ -56,7 +73,7 @@ class Dispersion:
 
     @ti.func
     def update(self, t, dt, sub, step):
-        """K = coef |S| on fluid cells (0 elsewhere), from the projected velocity; and dt."""
+        """nu_t = coef |S| on fluid cells (0 elsewhere), from the projected velocity; and dt."""
         f = self.f
         self.dts[None] = ti.Vector([dt, 2.0 * dt])
         ti.loop_config(serialize=self.serial)
@@ -83,12 +100,12 @@ class Dispersion:
                                 G[a, b] = (self.centre(a, hi) - self.centre(a, lo)) / (span * self.h[b])
                 S = 0.5 * (G + G.transpose())
                 k = self.coef * ti.sqrt(2.0 * (S * S).sum())
-            self.K[I] = k
+            self.nu[I] = k
 
     @ti.func
     def dispersal(self, p, U, dt):
         """The random displacement over dt of a flake at p: grad K dt + sqrt(2 K dt) xi, with
-        K trilinear over the cell centres (constant within half a cell of a wall), grad K its
+        K = nu_t / Sc_t trilinear over the cell centres (constant within half a cell of a wall), grad K its
         gradient, and xi = sqrt(3) (2 U - 1)."""
         base = ti.Vector([0, 0, 0])
         w = ti.Vector([0.0, 0.0, 0.0])
@@ -105,7 +122,7 @@ class Dispersion:
         k = 0.0
         grad = ti.Vector([0.0, 0.0, 0.0])
         for d in ti.static(ti.grouped(ti.ndrange(2, 2, 2))):
-            v = self.K[self.f.wrap_cell(base + d)]
+            v = self.nu[self.f.wrap_cell(base + d)] * self.inv_schmidt
             wt = 1.0
             for b in ti.static(range(3)):
                 wt *= w[b] if ti.static(d[b]) else 1.0 - w[b]
@@ -119,3 +136,79 @@ class Dispersion:
         xi = (U * 2.0 - 1.0) * UNIT_VARIANCE
         dts = self.dts[None]
         return grad * dts[0] + ti.sqrt(dts[1] * ti.max(k, 0.0)) * xi
+
+    # -- the eddy viscosity in the momentum ----------------------------------------------------
+    @ti.func
+    def cell_nu(self, J):
+        """nu_t at cell J: 0 beyond a wall axis, wrapped on periodic ones."""
+        out = 0.0
+        inside = True
+        for b in ti.static(range(3)):
+            if ti.static(not self.f.periodic[b]):
+                if J[b] < 0 or J[b] >= self.shape[b]:
+                    inside = False
+        if inside:
+            out = self.nu[self.f.wrap_cell(J)]
+        return out
+
+    @ti.func
+    def neighbour(self, a: ti.template(), I, b: ti.template(), step: ti.template()):
+        """(u_a at face I + step e_b, nu_t between the two faces, whether flux passes): none through
+        a wall or into a face that does not move (a solid's)."""
+        f = self.f
+        J = I
+        J[b] = I[b] + step
+        ok = True
+        if ti.static(not f.periodic[b]):
+            ok = J[b] >= 0 and J[b] < f.face_shapes[a][b]
+        J = f.wrap_face(a, J)
+        if ok:
+            ok = f.face_free(a, J)
+        nu = 0.0
+        if ti.static(b == a):        # the cell between the two faces
+            C = I
+            if ti.static(step < 0):
+                C[a] = I[a] - 1
+            nu = self.cell_nu(C)
+        else:                        # the edge between them: its 4 cells
+            C = I
+            if ti.static(step > 0):
+                C[b] = I[b]
+            else:
+                C[b] = I[b] - 1
+            D = C
+            D[b] = C[b] + 1
+            for k in ti.static(range(2)):
+                E = C if ti.static(k == 0) else D
+                F = E
+                F[a] = E[a] - 1
+                nu += 0.25 * (self.cell_nu(E) + self.cell_nu(F))
+        return f.u[a][J], nu, ok
+
+    @ti.func
+    def stress(self, a: ti.template(), I, dt):
+        f = self.f
+        v = f.u[a][I]
+        if f.face_free(a, I):
+            cap = ti.static(NU_SAFETY / self.stiffness) / dt
+            du = 0.0
+            for b in ti.static(range(3)):
+                for step in ti.static((-1, 1)):
+                    w, nu, ok = self.neighbour(a, I, b, step)
+                    if ok:
+                        du += ti.min(nu, cap) * (w - v) * ti.static(1.0 / self.h[b] ** 2)
+            v += dt * du
+        self.tmp[a][I] = v
+
+    @ti.func
+    def viscous(self, t, dt, sub, step):
+        """u_a += dt sum_b d_b(nu_t d_b u_a) on the free faces (no flux through walls or solids)."""
+        f = self.f
+        for a in ti.static(range(3)):
+            ti.loop_config(serialize=self.serial)
+            for I in ti.grouped(ti.ndrange(*f.face_shapes[a])):
+                self.stress(a, I, dt)
+        for a in ti.static(range(3)):
+            ti.loop_config(serialize=self.serial)
+            for I in ti.grouped(ti.ndrange(*f.face_shapes[a])):
+                f.u[a][I] = self.tmp[a][I]

@@ -118,7 +118,8 @@ class AirCfg(_Cfg):
     advection: str = D("air.advection")
     kinematic_viscosity: float = D("air.kinematic_viscosity")
     slip: str = D("air.slip")
-    smagorinsky: float = D("air.smagorinsky")
+    turbulence: str | None = D("air.turbulence")      # None: derived (Scene._derive)
+    smagorinsky: float | None = D("air.smagorinsky")  # None: derived
     tolerance: float = D("air.tolerance")
     max_iterations: int = D("air.max_iterations")
 
@@ -151,12 +152,22 @@ class WindCfg(_Cfg):
     fraction: float = D("wind.fraction")
     region: Box | Sphere | None = None
     gust: Gust | None = D("wind.gust")
-    _vectors = ("force", "velocity")
+    speed: float | None = None           # the boundary_layer wind's (None on the others)
+    height: float | None = None
+    roughness: float | None = None
+    direction: np.ndarray | None = None
+    _vectors = ("force", "velocity", "direction")
+
+    def vector(self) -> np.ndarray:
+        """The source's vector: its `velocity` or `force`, or a boundary layer's speed x direction."""
+        if self.type == "boundary_layer":
+            return self.speed * np.asarray(self.direction, float)
+        return np.asarray(self.velocity if self.velocity is not None else self.force, float)
 
     def to_dict(self) -> dict:
         out = {k: v for k, v in super().to_dict().items() if k != "region"}
-        if self.type != "global":
-            out.pop("fraction", None)     # only global wind has one
+        if self.type == "local":
+            out.pop("fraction", None)     # local wind has none
         if self.region is not None:
             out["box" if isinstance(self.region, Box) else "sphere"] = self.region.to_dict()
         return out
@@ -244,7 +255,7 @@ class Scene(_Cfg):
     source: str = field(default="<dict>", compare=False)   # where it was read from; not part of the scene
 
     def __post_init__(self):
-        self._derived = set()  # snow fields filled from the domain, recomputed by replace()
+        self._derived = set()  # dotted fields filled from others (domain, winds), recomputed by replace()
         self._derive()
 
     def boxes(self) -> list:
@@ -256,14 +267,22 @@ class Scene(_Cfg):
         return any(b.mesh is not None for b in self.buildings)
 
     def _derive(self):
-        d, s = self.domain, self.snow
+        from .schema import WALL_SMAGORINSKY
+        d, s, a = self.domain, self.snow, self.air
         if s.collision_distance is None:
             s.collision_distance = 0.5 * d.spacing
-            self._derived.add("collision_distance")
+            self._derived.add("snow.collision_distance")
         if s.spawn is None:
             size = d.size
             s.spawn = Box([0.0, size[1] - d.spacing, 0.0], size)
-            self._derived.add("spawn")
+            self._derived.add("snow.spawn")
+        if a.turbulence is None:     # the eddies under a boundary layer on the grid
+            layer = any(w.type == "boundary_layer" for w in self.wind)
+            a.turbulence = "smagorinsky" if layer and a.model == "grid" else "none"
+            self._derived.add("air.turbulence")
+        if a.smagorinsky is None:
+            a.smagorinsky = WALL_SMAGORINSKY if a.turbulence == "smagorinsky" else 0.0
+            self._derived.add("air.smagorinsky")
 
     @classmethod
     def load(cls, path, overrides: dict | None = None) -> Scene:
@@ -295,7 +314,8 @@ class Scene(_Cfg):
                 None if w["sphere"] is None else Sphere(w["sphere"]["center"], w["sphere"]["radius"]))
             return WindCfg(type=w["type"], force=w["force"], velocity=w["velocity"], relax=w["relax"],
                            fraction=w["fraction"], region=region,
-                           gust=None if w["gust"] is None else Gust(**w["gust"]))
+                           gust=None if w["gust"] is None else Gust(**w["gust"]),
+                           speed=w["speed"], height=w["height"], roughness=w["roughness"], direction=w["direction"])
 
         snow = dict(v["snow"], spawn=box(v["snow"]["spawn"]))
         return cls(name=v["name"], description=v["description"], seed=v["seed"], time=TimeCfg(**v["time"]),
@@ -317,7 +337,8 @@ class Scene(_Cfg):
         out = super().to_dict()
         out.pop("source", None)
         for name in self._derived:
-            out["snow"].pop(name, None)
+            section, key = name.split(".")
+            out[section].pop(key, None)
         if self.snow.fall_speed is not None:
             out["snow"].pop("drag", None)
         return out
@@ -330,10 +351,10 @@ class Scene(_Cfg):
         AttributeError, bad list indices IndexError/KeyError.
         """
         new = copy.deepcopy(self)
-        for name in self._derived:
-            key = f"snow.{name}"
+        for key in self._derived:
             if not any(k == key or k.startswith(key + ".") for k in dotted):
-                setattr(new.snow, name, None)
+                section, name = key.split(".")
+                setattr(getattr(new, section), name, None)
         for key, value in dotted.items():
             _assign(new, key, value)
         new._derived = set()

@@ -17,8 +17,14 @@ LAYERS = ("bottom", "top")
 AIR_MODELS = _air_registry.keys()   # the registered air models (air/__init__.py), live: a registered one is valid
 ADVECTIONS = ("semi-lagrangian", "maccormack")
 SLIPS = ("free", "no-slip")
+TURBULENCE = ("none", "smagorinsky")
+# C_s of the eddy viscosity in the momentum (the default with turbulence: smagorinsky): Lilly's 0.17
+# (isotropic turbulence) is too dissipative in sheared flow near walls; 0.1 is Deardorff's (1970)
+# channel value, and 0.10-0.12 what the AIJ guidelines and Tominaga et al. (2008) use round buildings
+WALL_SMAGORINSKY = 0.1
 INITIAL = ("column", "spawn")
-WIND_TYPES = ("global", "local")
+WIND_TYPES = ("global", "local", "boundary_layer")
+KARMAN = 0.41            # von Karman's constant, of the boundary layer's log law
 QUALITIES = ("fast", "balanced", "accurate")
 MAX_WIND_SOURCES = 32   # each global source owns one bit of a per-particle mask
 
@@ -126,11 +132,18 @@ SECTIONS = {
         Key("slip", "choice", "free", "Used only by `model: grid`. The tangential condition on building and "
             "mover faces: `free` (the air slides along them) or `no-slip` (it takes the solid's velocity). The "
             "domain's walls, ground and lid are always free-slip.", options=SLIPS),
-        Key("smagorinsky", "number", 0.0, "Used only by `model: grid`. The Smagorinsky constant C_s of the "
-            "snow's dispersion by the eddies smaller than a cell: each flake also takes the random walk of a "
-            "tracer of diffusivity `K = (C_s * Delta)^2 * |S|` (`Delta` the cell's size, `|S|` the resolved "
-            "strain rate), 0 in still or uniform air. `0.17` is Lilly's value (the sealed scene sets it); the "
-            "default `0` switches it off (compiled out). See \"Air on a grid\".", ge=0),
+        Key("turbulence", "choice", None, "Used only by `model: grid`. The eddies smaller than a cell in the "
+            "air's momentum: `none`, or `smagorinsky`: the eddy viscosity `nu_t = (C_s * Delta)^2 * |S|` "
+            "(`Delta` the cell's size, `|S|` the resolved strain rate), with no flux through the walls (the "
+            "boundary-layer wind's wall function gives their stress). See \"The boundary-layer wind\".",
+            options=TURBULENCE, shown="`smagorinsky` under a `boundary_layer` wind, else `none`"),
+        Key("smagorinsky", "number", None, "Used only by `model: grid`. The Smagorinsky constant C_s: of the "
+            "eddy viscosity (`turbulence: smagorinsky`) and of the snow's dispersion by the eddies smaller "
+            "than a cell: each flake also takes the random walk of a tracer of diffusivity `K = nu_t`, 0 in "
+            "still or uniform air. `0.17` is Lilly's value for isotropic turbulence (the sealed scene sets it); "
+            "`0.1` Deardorff's for sheared flow near walls. `0` switches the walk off (compiled out); it must "
+            "be > 0 with `turbulence: smagorinsky`. See \"Air on a grid\".", ge=0,
+            shown="`0.1` with `turbulence: smagorinsky`, else `0`"),
         Key("tolerance", "number", 1e-3, "Used only by `model: grid`. The pressure solve stops when the "
             "largest `|div u|` of any fluid cell is at most this.", unit="1/s", gt=0),
         Key("max_iterations", "integer", 200, "Used only by `model: grid`. The pressure solve's iteration cap "
@@ -172,7 +185,20 @@ SECTIONS = {
     "wind": (
         Key("type", "choice", REQUIRED, "`global`: acts on a seeded random `fraction` of the free (non-fixed) "
             "air particles, chosen once. `local`: acts on every air particle that is currently inside the "
-            "region.", options=WIND_TYPES),
+            "region. `boundary_layer`: the wind of the atmosphere's surface layer, the log law "
+            "`U(y) = speed * ln((y + roughness) / roughness) / ln((height + roughness) / roughness)` along "
+            "`direction`, over rough ground (see \"The boundary-layer wind\"); at most one per scene.",
+            options=WIND_TYPES),
+        Key("speed", "number", None, "Used only by `boundary_layer` (and required there): the mean wind speed "
+            "at `height`.", unit="m/s", gt=0, shown="-"),
+        Key("height", "number", 10.0, "Used only by `boundary_layer`: the reference height of `speed` over "
+            "the ground (10 m is the meteorological standard).", unit="m", gt=0),
+        Key("roughness", "number", 0.03, "Used only by `boundary_layer`: the aerodynamic roughness length z0 "
+            "of the ground and of every solid face (0.03 m: open flat terrain; 2e-4 m: fresh snow; 0.5-1 m: "
+            "suburbs and towns). The walls take the log law's stress at the first cell (a wall function).",
+            unit="m", gt=0),
+        Key("direction", "vec3", (1.0, 0.0, 0.0), "Used only by `boundary_layer`: where the wind blows to, "
+            "horizontal (y = 0); normalised.", shown="`[1, 0, 0]`"),
         Key("force", "vec3", None, "A constant acceleration added to the chosen air.", unit="m/s^2", shown="-"),
         Key("velocity", "vec3", None, "A target wind speed: the air is driven toward it with "
             "`f = (velocity - u) / relax`, where `u` is the particle's velocity.", unit="m/s", shown="-"),

@@ -205,8 +205,17 @@ def _given(raw, name):
 # ------------------------------------------------------------------ the sections
 
 
+BOUNDARY_LAYER_KEYS = ("speed", "height", "roughness", "direction")
+
+
 def _wind(ctx, key, raw):
     w = section(ctx, key, raw, "wind")
+    if w["type"] == "boundary_layer":
+        return _boundary_layer(ctx, key, raw, w)
+    for k in BOUNDARY_LAYER_KEYS:
+        if _given(raw, k):
+            ctx.fail(f"{key}.{k}", f"'{k}' is only for a boundary_layer wind")
+        w[k] = None
     if w["force"] is not None and w["velocity"] is not None:
         ctx.fail(f"{key}.velocity", "give either 'force' or 'velocity', not both")
     if w["force"] is None and w["velocity"] is None:
@@ -220,6 +229,41 @@ def _wind(ctx, key, raw):
             ctx.fail(f"{key}.fraction", "'fraction' is only for global wind; local wind acts on all air in its region")
         _one_of(ctx, key, w, "box", "sphere", "local wind needs a region")
     return w
+
+
+def _boundary_layer(ctx, key, raw, w):
+    """The log-law wind: speed required; no force, velocity or region; a horizontal direction."""
+    for k in ("force", "velocity", "box", "sphere"):
+        if w[k] is not None:
+            ctx.fail(f"{key}.{k}", f"'{k}' is not for a boundary_layer wind: it blows with the log law "
+                     "at 'speed' along 'direction' everywhere")
+    if w["speed"] is None:
+        ctx.fail(f"{key}.speed", "a boundary_layer wind needs 'speed' (m/s at 'height')")
+    d = np.asarray(w["direction"], float)
+    if abs(d[1]) > 0.0 or np.hypot(d[0], d[2]) == 0.0:
+        ctx.fail(f"{key}.direction", f"the direction must be horizontal and not zero (y = 0), got [{_v(d)}]")
+    w["direction"] = d / np.linalg.norm(d)
+    return w
+
+
+def _boundary_layer_air(ctx, out):
+    """The eddies' C_s > 0 where they are on (Scene._derive gives the defaults), and what a
+    boundary_layer wind asks of the grid air: periodic sides (the flow rate is held by a body force;
+    open sides are not built yet) and free-slip solids (the walls are rough instead)."""
+    layer = [i for i, w in enumerate(out["wind"]) if w["type"] == "boundary_layer"]
+    air = out["air"]
+    eddies = air["turbulence"] == "smagorinsky" or (air["turbulence"] is None and layer and air["model"] == "grid")
+    if eddies and air["smagorinsky"] == 0:
+        ctx.fail("air.smagorinsky", "the eddy viscosity (turbulence: smagorinsky) needs C_s > 0; "
+                 "give turbulence: none for none")
+    if not layer or air["model"] != "grid":
+        return
+    if (out.get("domain") or {}).get("sides") == "walls":
+        ctx.fail("domain.sides", f"wind[{layer[0]}] is a boundary_layer wind: on the grid it needs periodic "
+                 "sides, where a body force holds its flow rate (walls would stop the flow)")
+    if air.get("slip") == "no-slip":
+        ctx.fail("air.slip", f"wind[{layer[0]}] is a boundary_layer wind: its walls are rough (the log law's "
+                 "stress at the first cell), not no-slip; leave 'slip' free")
 
 
 def _one_of(ctx, key, m, a, b, needs):
@@ -256,6 +300,10 @@ def _items(ctx, data, name, parse):
     pairs = _list(ctx, name, data[name]) if data.get(name) is not None else []
     if name == "wind" and len(pairs) > schema.MAX_WIND_SOURCES:
         ctx.fail(name, f"at most {schema.MAX_WIND_SOURCES} wind sources, got {len(pairs)}")
+    if name == "wind":
+        layers = [k for k, v in pairs if isinstance(v, dict) and v.get("type") == "boundary_layer"]
+        if len(layers) > 1:
+            ctx.fail(layers[1], "at most one boundary_layer wind: the surface layer has one profile")
     for k, v in pairs:
         if v is None:
             ctx.fail(k, "expected a mapping, got null")
@@ -284,6 +332,7 @@ def check(data, ctx: Ctx) -> dict:
         ctx.fail("snow.reaction", "give either 'concentration' (kg/m^3, shared by the flakes) or 'reaction' "
                  "(alpha_b per flake), not both")
     out["wind"] = _items(ctx, data, "wind", _wind)
+    _boundary_layer_air(ctx, out)
     out["buildings"] = _items(ctx, data, "buildings", _building)
     out["movers"] = _items(ctx, data, "movers", lambda c, k, v: section(c, k, v, "movers"))
     out["camera"] = None if data.get("camera") is None else section(ctx, "camera", data["camera"], "camera")

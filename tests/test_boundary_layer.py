@@ -1,0 +1,165 @@
+"""The boundary-layer wind (wind.py, grid/boundary_layer.py) and the eddy viscosity (grid/turbulence.py):
+the log law's numbers, its scene errors, the grid's start at the profile and its flow rate held, the
+wall function's stress against its formula, the eddy viscosity's flux against a linear shear's, and
+the particle air's target at each particle's height."""
+import math
+
+import numpy as np
+import pytest
+
+from taichi_snow import Scene, Simulation
+from taichi_snow.grid.boundary_layer import drag_coefficient
+from taichi_snow.runtime import fill
+from taichi_snow.scene import SceneError
+from taichi_snow.scene.schema import KARMAN, WALL_SMAGORINSKY
+from taichi_snow.wind import friction_velocity, profile_factor
+
+LAYER = {"type": "boundary_layer", "speed": 5.0, "height": 10.0, "roughness": 0.03}
+
+
+def grid_layer(wind=None, **air):
+    return Scene.from_dict({"name": "layer", "domain": {"cells": [8, 8, 6], "spacing": 4.0},
+                            "air": {"model": "grid", **air}, "snow": {"count": 0},
+                            "wind": [dict(LAYER, **(wind or {}))]})
+
+
+def test_the_log_law():
+    assert profile_factor(10.0, 10.0, 0.03) == pytest.approx(1.0)
+    assert profile_factor(0.0, 10.0, 0.03) == 0.0 and profile_factor(-1.0, 10.0, 0.03) == 0.0
+    u_star = friction_velocity(5.0, 10.0, 0.03)
+    assert u_star == pytest.approx(0.41 * 5.0 / math.log(10.03 / 0.03))
+    y = np.array([1.0, 2.0, 20.0])     # U = (u*/kappa) ln((y + z0)/z0)
+    assert np.allclose(5.0 * profile_factor(y, 10.0, 0.03), u_star / KARMAN * np.log((y + 0.03) / 0.03))
+    # C_d = (kappa / ln((d + z0)/z0))^2: the stress u*^2 = C_d U(d)^2 at d
+    assert drag_coefficient(2.0, 0.03) * (5.0 * profile_factor(2.0, 10.0, 0.03)) ** 2 == pytest.approx(u_star ** 2)
+
+
+@pytest.mark.parametrize("wind, air, domain, key", [
+    ({"type": "boundary_layer"}, {}, {}, "wind[0].speed"),
+    (dict(LAYER, direction=[1, 1, 0]), {}, {}, "wind[0].direction"),
+    (dict(LAYER, direction=[0, 0, 0]), {}, {}, "wind[0].direction"),
+    (dict(LAYER, force=[1, 0, 0]), {}, {}, "wind[0].force"),
+    (dict(LAYER, box={"min": [0, 0, 0], "max": [4, 4, 4]}), {}, {}, "wind[0].box"),
+    ({"type": "global", "velocity": [1, 0, 0], "roughness": 0.1}, {}, {}, "wind[0].roughness"),
+    (LAYER, {"model": "grid"}, {"sides": "walls"}, "domain.sides"),
+    (LAYER, {"model": "grid", "slip": "no-slip"}, {}, "air.slip"),
+    (LAYER, {"model": "grid", "smagorinsky": 0}, {}, "air.smagorinsky"),
+    ({"type": "global", "velocity": [1, 0, 0]}, {"model": "grid", "turbulence": "smagorinsky", "smagorinsky": 0},
+     {}, "air.smagorinsky"),
+])
+def test_bad_boundary_layers_name_their_key(wind, air, domain, key):
+    with pytest.raises(SceneError) as e:
+        Scene.from_dict({"name": "bad", "air": air, "domain": domain, "wind": [wind]})
+    assert e.value.key == key, str(e.value)
+
+
+def test_two_boundary_layers_are_refused():
+    with pytest.raises(SceneError) as e:
+        Scene.from_dict({"name": "bad", "wind": [LAYER, LAYER]})
+    assert e.value.key == "wind[1]"
+
+
+def test_the_eddies_default_on_under_a_boundary_layer_on_the_grid_only():
+    sc = grid_layer()
+    assert sc.air.turbulence == "smagorinsky" and sc.air.smagorinsky == WALL_SMAGORINSKY
+    assert "turbulence" not in sc.to_dict()["air"]                 # derived, so not written
+    particles = sc.replace(**{"air.model": "particles"})
+    assert particles.air.turbulence == "none" and particles.air.smagorinsky == 0.0
+    back = particles.replace(**{"air.model": "grid"})
+    assert back.air.turbulence == "smagorinsky"
+    assert Scene.from_dict(sc.to_dict()).air == sc.air
+    calm = Scene.from_dict({"name": "calm", "air": {"model": "grid"}})
+    assert calm.air.turbulence == "none" and calm.air.smagorinsky == 0.0
+
+
+def test_the_grid_starts_at_the_profile_and_holds_its_flow_rate():
+    sc = grid_layer({"direction": [3, 0, 4]})
+    d = np.array([0.6, 0.0, 0.8])
+    with Simulation(sc) as sim:
+        h = sim.air.h
+        y = (np.arange(8) + 0.5) * h[1]
+        start = [f.to_numpy() for f in sim.air.fluid.u]
+        for a in (0, 2):
+            assert np.allclose(start[a], 5.0 * d[a] * profile_factor(y, 10.0, 0.03)[None, :, None], rtol=1e-6)
+        assert np.abs(start[1]).max() == 0.0
+        target = [5.0 * d[a] * sim.air.layer.shape_mean[a] for a in range(3)]
+        sim.step(48)
+        u = [f.to_numpy().astype(np.float64) for f in sim.air.fluid.u]
+        first = u[0][:, 0, :].mean()
+        assert first < 0.99 * start[0][:, 0, :].mean()           # the ground slowed the lowest cells
+        for a in (0, 2):                                          # ... and the flow rate is the profile's
+            assert u[a].mean() == pytest.approx(target[a], rel=1e-5)
+
+
+def test_the_wall_function_is_the_log_laws_stress_at_the_first_cell():
+    sc = grid_layer(turbulence="none")
+    sc = Scene.from_dict({**sc.to_dict(), "buildings": [{"box": {"min": [12, 0, 8], "max": [20, 8, 16]}}]})
+    with Simulation(sc) as sim:
+        air = sim.air
+        shapes = [f.shape for f in air.fluid.u]
+        U = 3.0
+        fill(air.fluid.u[0], np.full(shapes[0], U))
+        for a in (1, 2):
+            fill(air.fluid.u[a], np.zeros(shapes[a]))
+        air.fluid._enforce()
+        before = air.fluid.u[0].to_numpy()
+        dt = 0.05
+        sim.run_phase("rough walls", dt)
+        after = air.fluid.u[0].to_numpy()
+        hy = air.h[1]
+        expect = U / (1.0 + dt * drag_coefficient(0.5 * hy, 0.03) * U / hy)
+        bits = air.layer.walls[0].to_numpy()
+        ground = bits == 1 << 2                 # the wall below (y's low side) and no other
+        assert ground[:, 0, :].sum() >= 30 and ground[:, 2, :].sum() >= 1          # the ground, and the roof
+        assert np.allclose(after[ground], expect, rtol=1e-6)
+        # the face on the roof (the box's cells are y < 2) feels it too, one beside a wall twice
+        assert bits[4, 2, 3] == 1 << 2 and after[4, 2, 3] == pytest.approx(expect, rel=1e-6)
+        side = bits[4, 0, 1]                    # by the box's low z face, on the ground: 2 walls
+        assert side == (1 << 2) | (1 << 5)
+        both = U / (1.0 + 2 * dt * drag_coefficient(0.5 * hy, 0.03) * U / hy)
+        assert after[4, 0, 1] == pytest.approx(both, rel=1e-6)
+        assert bits[0, 4, 0] == 0 and after[0, 4, 0] == before[0, 4, 0] == U
+
+
+def test_the_eddy_viscosity_of_a_linear_shear():
+    """u_x = S y: nu_t = (C_s Delta)^2 S everywhere, the interior's flux balances (u'' = 0), and the top
+    and bottom layers, with no flux through the walls, change by -/+ dt nu_t S / h_y."""
+    sc = grid_layer({"speed": 1e-6}, turbulence="smagorinsky")
+    S, dt = 0.2, 0.05
+    with Simulation(sc) as sim:
+        air = sim.air
+        shapes = [f.shape for f in air.fluid.u]
+        hy = air.h[1]
+        y = (np.arange(shapes[0][1]) + 0.5) * hy
+        fill(air.fluid.u[0], np.broadcast_to((S * y)[None, :, None], shapes[0]).copy())
+        for a in (1, 2):
+            fill(air.fluid.u[a], np.zeros(shapes[a]))
+        sim.run_phase("grid eddies", dt)
+        delta = (air.h[0] * air.h[1] * air.h[2]) ** (1 / 3)
+        nu = (WALL_SMAGORINSKY * delta) ** 2 * S
+        assert np.allclose(air.eddies.nu.to_numpy(), nu, rtol=1e-5)
+        before = air.fluid.u[0].to_numpy().astype(np.float64)
+        sim.run_phase("eddy viscosity", dt)
+        du = air.fluid.u[0].to_numpy().astype(np.float64) - before
+        assert np.abs(du[:, 1:-1, :]).max() <= 1e-6
+        assert np.allclose(du[:, 0, :], dt * nu * S / hy, rtol=1e-4)
+        assert np.allclose(du[:, -1, :], -dt * nu * S / hy, rtol=1e-2)    # (f32 u = 6 m/s there: du to 5e-7)
+        assert abs(du.sum()) <= 0.01 * np.abs(du).sum()           # momentum kept: fluxes only (to f32's du)
+
+
+def test_the_particle_air_feels_the_profile_as_a_velocity_target():
+    sc = Scene.from_dict({"name": "layer", "domain": {"cells": [8, 8, 8], "spacing": 4.0}, "snow": {"count": 0},
+                          "time": {"integrator": "stable"},
+                          "wind": [dict(LAYER, relax=2.0, fraction=0.5, direction=[0, 0, -1])]})
+    with Simulation(sc) as sim:
+        sim.step(1)
+        snap = sim.snapshot()
+        free = snap["air_kind"] == 0
+        chosen = (sim.layout.wind_mask[: len(free)] & 1).astype(bool)
+        assert 0.45 < chosen[free].mean() < 0.55                    # the fraction chosen
+        p, v = snap["air_pos"][free & chosen], snap["air_vel"][free & chosen]
+        gain = -v[:, 2] / (5.0 * profile_factor(p[:, 1], 10.0, 0.03))
+        assert np.median(gain) == pytest.approx(1.0 - math.exp(-sim.dt / 2.0), rel=0.1)
+        low, high = np.median(gain[p[:, 1] < 8.0]), np.median(gain[p[:, 1] > 20.0])
+        assert low == pytest.approx(high, rel=0.1)    # the target grows with height as the log law
+        assert np.abs(v[:, 0]).max() < 0.1 * np.abs(v[:, 2]).max()  # along the direction, -z

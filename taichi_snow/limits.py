@@ -50,8 +50,25 @@ GRID_FLOATS_PER_CELL = 46
 GRID_CELL_BYTES = GRID_FLOATS_PER_CELL * FLOAT   # 368 B (184 B at f32)
 # The snow's reaction on the grid (grid/coupling.py): per face, one float for each of the per-chunk
 # sums' rows (chunk_sums.ChunkSums(1, flakes, faces, chunks)), when the scene reacts; their outlier
-# lists are counted per flake (grid/slab_sums.outlier_bytes).
+# lists are counted per flake (outlier_bytes, below).
 GRID_REACTION_FACE_BYTES = CHUNKS * FLOAT
+# The outlier lists (grid/slab_sums.py): a chunk's list holds the 24 faces (8 for each of the 3
+# components) of 1 in OUTLIER_SHARE of its flakes, and of at least MIN_OUTLIERS flakes.
+OUTLIER_SHARE = 16
+MIN_OUTLIERS = 64
+FACES_PER_FLAKE = 24
+
+
+def outlier_capacity(chunk_len: int) -> int:
+    """Entries of one chunk's outlier list."""
+    return FACES_PER_FLAKE * max(MIN_OUTLIERS, chunk_len // OUTLIER_SHARE)
+
+
+def outlier_bytes(owners: int, chunks: int) -> int:
+    """Bytes of the outlier lists of `chunks` chunks of `owners` flakes: an i32 face and a float each."""
+    return chunks * outlier_capacity(-(-max(1, owners) // chunks)) * (INT + FLOAT)
+
+
 MAX_GRID_AXIS = 4096         # cells per axis, whatever the other axes: a 32-bit index along any axis
                              # then never nears its bound (the total faces are bounded by MAX_CELLS)
 

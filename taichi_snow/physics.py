@@ -38,3 +38,22 @@ def scene_drag(scene) -> float:
     if scene.snow.drag is not None:
         return float(scene.snow.drag)
     return drag_from_fall_speed(scene.snow.fall_speed, scene.snow.reach, scene.domain.spacing)
+
+
+def log_law(y, height, roughness):
+    """The surface layer's log law as a share of its speed at `height`: U(y) / U(height) =
+    ln((y + z0) / z0) / ln((height + z0) / z0), 0 at and under the ground (y NumPy or a float)."""
+    import numpy as np
+    y = np.maximum(np.asarray(y, float), 0.0)
+    return np.log((y + roughness) / roughness) / math.log((height + roughness) / roughness)
+
+
+def friction_velocity(speed, height, roughness) -> float:
+    """u* = KAPPA speed / ln((height + z0) / z0), m/s: the log law's, for `speed` at `height`."""
+    return KAPPA * speed / math.log((height + roughness) / roughness)
+
+
+def wall_drag(distance, roughness) -> float:
+    """C_d = (KAPPA / ln((distance + z0) / z0))^2: the log law's wall stress u*^2 = C_d U^2, U read at
+    `distance` from the wall."""
+    return (KAPPA / math.log((distance + roughness) / roughness)) ** 2

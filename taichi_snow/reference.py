@@ -9,9 +9,8 @@ from scipy.spatial import cKDTree
 
 from .domain import min_image, periodic_axes
 from .layout import BUILDING, FREE, MOVER, WALL, path_point
-from .physics import GRAVITY, scene_drag
+from .physics import GRAVITY, log_law, scene_drag
 from .snowfall import alpha_b as snowfall_alpha_b
-from .wind import profile_factor
 
 
 def _tree(points, size, periodic, reach):
@@ -41,7 +40,7 @@ def wind_accel(scene, mask, p, u, t):
             on = ((p - s.region.center) ** 2).sum(1) <= s.region.radius ** 2
         g = s.vector()
         if s.type == "boundary_layer":    # the log law's target at each particle's height
-            g = g * profile_factor(p[:, 1:2], s.height, s.roughness)
+            g = g * log_law(p[:, 1:2], s.height, s.roughness)
         if s.gust is not None:
             g = g * (1.0 + s.gust.amplitude * np.sin(2 * np.pi * t / s.gust.period))
         g = np.broadcast_to(g, p.shape)

@@ -52,12 +52,11 @@ def speed_scales(scene, strength: float = 1.0, alpha=None, b=None) -> dict:
     free fall from the top), and the air model's own (its package's speed_scales: the particle
     air's waves). alpha and b: live values, else the scene's."""
     from . import air as air_models
-    from .physics import GRAVITY, scene_drag, scene_sigma
+    from .physics import GRAVITY, log_law, scene_drag, scene_sigma
     out = {}
-    from .wind import profile_factor
     for k, w in enumerate(scene.wind):
         if w.type == "boundary_layer":     # the log law's fastest, at the domain's top
-            v = w.vector() * float(profile_factor(scene.domain.size[1], w.height, w.roughness))
+            v = w.vector() * float(log_law(scene.domain.size[1], w.height, w.roughness))
         else:
             v = w.velocity if w.velocity is not None else np.asarray(w.force) * w.relax
         amp = 1.0 + (abs(w.gust.amplitude) if w.gust is not None else 0.0)

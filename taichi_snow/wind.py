@@ -28,18 +28,6 @@ from . import runtime
 from .runtime import fill
 
 
-def profile_factor(y, height, roughness):
-    """U(y) / speed of the log law (y, m, over the ground; 0 at and under it); NumPy."""
-    y = np.maximum(np.asarray(y, float), 0.0)
-    return np.log((y + roughness) / roughness) / math.log((height + roughness) / roughness)
-
-
-def friction_velocity(speed, height, roughness) -> float:
-    """u* = kappa speed / ln((height + z0) / z0), m/s."""
-    from .scene.schema import KARMAN
-    return KARMAN * speed / math.log((height + roughness) / roughness)
-
-
 @ti.func
 def inside_box(p, lo, hi):
     return lo[0] <= p[0] <= hi[0] and lo[1] <= p[1] <= hi[1] and lo[2] <= p[2] <= hi[2]

@@ -8,11 +8,10 @@ import numpy as np
 import pytest
 
 from taichi_snow import Scene, Simulation
-from taichi_snow.grid.boundary_layer import drag_coefficient
 from taichi_snow.runtime import fill
 from taichi_snow.scene import SceneError
-from taichi_snow.scene.schema import KARMAN, WALL_SMAGORINSKY
-from taichi_snow.wind import friction_velocity, profile_factor
+from taichi_snow.physics import KAPPA, friction_velocity, log_law, wall_drag
+from taichi_snow.scene.schema import WALL_SMAGORINSKY
 
 LAYER = {"type": "boundary_layer", "speed": 5.0, "height": 10.0, "roughness": 0.03}
 
@@ -24,14 +23,14 @@ def grid_layer(wind=None, **air):
 
 
 def test_the_log_law():
-    assert profile_factor(10.0, 10.0, 0.03) == pytest.approx(1.0)
-    assert profile_factor(0.0, 10.0, 0.03) == 0.0 and profile_factor(-1.0, 10.0, 0.03) == 0.0
+    assert log_law(10.0, 10.0, 0.03) == pytest.approx(1.0)
+    assert log_law(0.0, 10.0, 0.03) == 0.0 and log_law(-1.0, 10.0, 0.03) == 0.0
     u_star = friction_velocity(5.0, 10.0, 0.03)
     assert u_star == pytest.approx(0.41 * 5.0 / math.log(10.03 / 0.03))
     y = np.array([1.0, 2.0, 20.0])     # U = (u*/kappa) ln((y + z0)/z0)
-    assert np.allclose(5.0 * profile_factor(y, 10.0, 0.03), u_star / KARMAN * np.log((y + 0.03) / 0.03))
+    assert np.allclose(5.0 * log_law(y, 10.0, 0.03), u_star / KAPPA * np.log((y + 0.03) / 0.03))
     # C_d = (kappa / ln((d + z0)/z0))^2: the stress u*^2 = C_d U(d)^2 at d
-    assert drag_coefficient(2.0, 0.03) * (5.0 * profile_factor(2.0, 10.0, 0.03)) ** 2 == pytest.approx(u_star ** 2)
+    assert wall_drag(2.0, 0.03) * (5.0 * log_law(2.0, 10.0, 0.03)) ** 2 == pytest.approx(u_star ** 2)
 
 
 @pytest.mark.parametrize("wind, air, domain, key", [
@@ -80,7 +79,7 @@ def test_the_grid_starts_at_the_profile_and_holds_its_flow_rate():
         y = (np.arange(8) + 0.5) * h[1]
         start = [f.to_numpy() for f in sim.air.fluid.u]
         for a in (0, 2):
-            assert np.allclose(start[a], 5.0 * d[a] * profile_factor(y, 10.0, 0.03)[None, :, None], rtol=1e-6)
+            assert np.allclose(start[a], 5.0 * d[a] * log_law(y, 10.0, 0.03)[None, :, None], rtol=1e-6)
         assert np.abs(start[1]).max() == 0.0
         target = [5.0 * d[a] * sim.air.layer.shape_mean[a] for a in range(3)]
         sim.step(48)
@@ -107,7 +106,7 @@ def test_the_wall_function_is_the_log_laws_stress_at_the_first_cell():
         sim.run_phase("rough walls", dt)
         after = air.fluid.u[0].to_numpy()
         hy = air.h[1]
-        expect = U / (1.0 + dt * drag_coefficient(0.5 * hy, 0.03) * U / hy)
+        expect = U / (1.0 + dt * wall_drag(0.5 * hy, 0.03) * U / hy)
         bits = air.layer.walls[0].to_numpy()
         ground = bits == 1 << 2                 # the wall below (y's low side) and no other
         assert ground[:, 0, :].sum() >= 30 and ground[:, 2, :].sum() >= 1          # the ground, and the roof
@@ -116,7 +115,7 @@ def test_the_wall_function_is_the_log_laws_stress_at_the_first_cell():
         assert bits[4, 2, 3] == 1 << 2 and after[4, 2, 3] == pytest.approx(expect, rel=1e-6)
         side = bits[4, 0, 1]                    # by the box's low z face, on the ground: 2 walls
         assert side == (1 << 2) | (1 << 5)
-        both = U / (1.0 + 2 * dt * drag_coefficient(0.5 * hy, 0.03) * U / hy)
+        both = U / (1.0 + 2 * dt * wall_drag(0.5 * hy, 0.03) * U / hy)
         assert after[4, 0, 1] == pytest.approx(both, rel=1e-6)
         assert bits[0, 4, 0] == 0 and after[0, 4, 0] == before[0, 4, 0] == U
 
@@ -158,7 +157,7 @@ def test_the_particle_air_feels_the_profile_as_a_velocity_target():
         chosen = (sim.layout.wind_mask[: len(free)] & 1).astype(bool)
         assert 0.45 < chosen[free].mean() < 0.55                    # the fraction chosen
         p, v = snap["air_pos"][free & chosen], snap["air_vel"][free & chosen]
-        gain = -v[:, 2] / (5.0 * profile_factor(p[:, 1], 10.0, 0.03))
+        gain = -v[:, 2] / (5.0 * log_law(p[:, 1], 10.0, 0.03))
         assert np.median(gain) == pytest.approx(1.0 - math.exp(-sim.dt / 2.0), rel=0.1)
         low, high = np.median(gain[p[:, 1] < 8.0]), np.median(gain[p[:, 1] > 20.0])
         assert low == pytest.approx(high, rel=0.1)    # the target grows with height as the log law

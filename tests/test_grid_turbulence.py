@@ -32,11 +32,11 @@ def test_the_eddy_diffusivity_is_smagorinskys_and_zero_in_still_air():
     with Simulation(scene()) as sim:
         cs, delta = sim.scene.air.smagorinsky, float(np.prod(sim.air.h)) ** (1 / 3)
         sim.run_phase("grid eddies")
-        assert np.abs(sim.air.dispersion.K.to_numpy()).max() == 0.0      # still air: no eddies
+        assert np.abs(sim.air.eddies.nu.to_numpy()).max() == 0.0      # still air: no eddies
         shear(sim)
         sim.run_phase("grid eddies")
         # |S| = sqrt(2 S_ij S_ij) = SHEAR for u_x = SHEAR y, on every cell (one-sided at the walls)
-        assert np.allclose(sim.air.dispersion.K.to_numpy(), (cs * delta) ** 2 * SHEAR, rtol=1e-5)
+        assert np.allclose(sim.air.eddies.nu.to_numpy(), (cs * delta) ** 2 * SHEAR, rtol=1e-5)
 
 
 def test_still_air_leaves_the_flakes_falling_straight():
@@ -56,7 +56,7 @@ def test_the_random_walk_spreads_the_snow_at_2_K_t():
         shear(sim)
         sim.step(steps)
         z = sim.snapshot()["snow_pos"][:, 2]
-        k = float(sim.air.dispersion.K.to_numpy().mean())
+        k = float(sim.air.eddies.nu.to_numpy().mean())
         assert sim.stats()["snow_respawned_ground"] == 0
         assert z.var() == pytest.approx(2.0 * k * steps * DT, rel=0.08)
         assert abs(z.mean() - 26.0) < 0.1
@@ -64,7 +64,7 @@ def test_the_random_walk_spreads_the_snow_at_2_K_t():
 
 def test_smagorinsky_0_compiles_the_dispersion_out():
     with Simulation(scene(air={"smagorinsky": 0.0})) as sim:
-        assert sim.air.dispersion is None
+        assert sim.air.eddies is None
         assert "grid eddies" not in [p.name for p in sim.phases]
         shear(sim)
         before = sim.snapshot()["snow_pos"]

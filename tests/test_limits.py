@@ -8,7 +8,6 @@ import tracemalloc
 import pytest
 
 from taichi_snow import limits
-from taichi_snow.grid.slab_sums import outlier_bytes
 from taichi_snow.scene import Scene, SceneError
 
 
@@ -146,8 +145,8 @@ def test_the_grid_is_counted_per_cell_instead_of_the_air_particles():
     assert limits.grid_faces((13, 8, 13), (True, False, True)) == faces
     assert limits.grid_faces((13, 8, 13), (False, False, False)) == 3 * 14 * 8 * 13 - 14 * 8 * 13 + 13 * 9 * 13
     fluid, sums, sort = cells * limits.GRID_CELL_BYTES, faces * limits.GRID_REACTION_FACE_BYTES, cells * limits.CELL_BYTES
-    sums += outlier_bytes(1000, limits.CHUNKS)          # the reaction's outlier lists, for the seed's 1000 flakes
-    assert outlier_bytes(1000, limits.CHUNKS) == 16 * 24 * 64 * 12 and outlier_bytes(10 ** 6, 16) == 16 * 24 * (62500 // 16) * 12
+    sums += limits.outlier_bytes(1000, limits.CHUNKS)          # the reaction's outlier lists, for the seed's 1000 flakes
+    assert limits.outlier_bytes(1000, limits.CHUNKS) == 16 * 24 * 64 * 12 and limits.outlier_bytes(10 ** 6, 16) == 16 * 24 * (62500 // 16) * 12
     assert seed["air.cell"] == fluid + sums + sort      # the fluid, the reaction's sums, the flakes' sort
     calm = limits.scene_estimate(Scene.from_dict({"name": "g", "air": {"model": "grid"}, "snow": {"reaction": 0}}))
     assert calm["air.cell"] == fluid + sort             # no reaction: no sums

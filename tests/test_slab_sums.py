@@ -5,7 +5,7 @@ bounded share of the grid, not the whole of it."""
 import numpy as np
 import pytest
 
-from taichi_snow import Scene, Simulation
+from taichi_snow import Scene, Simulation, limits
 from taichi_snow.grid import slab_sums
 from taichi_snow.grid.coupling import Coupling
 from taichi_snow.runtime import fill
@@ -74,8 +74,8 @@ def test_the_slabs_give_the_atomic_rows_sums_with_outliers_and_a_wide_chunk(side
     bits = np.array([bin(int(m) & 0xFFFF).count("1") for m in mask])
     assert bits.mean() <= 16 * (2 + 2 * slab_sums.HALO + 1) / 32 and bits.min() >= 1
     # lists too short for the outliers: the chunks go wide, and the sums are still the same
-    monkeypatch.setattr(slab_sums, "MIN_OUTLIERS", 1)
-    monkeypatch.setattr(slab_sums, "OUTLIER_SHARE", 10 ** 6)
+    monkeypatch.setattr(limits, "MIN_OUTLIERS", 1)
+    monkeypatch.setattr(limits, "OUTLIER_SHARE", 10 ** 6)
     tight = one_pass(sc, False, scatter=600, monkeypatch=monkeypatch)
     assert tight[3] > 0 and tight[4] == 0
     assert_same_reaction(ref, tight)

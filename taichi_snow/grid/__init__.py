@@ -10,7 +10,9 @@ of the air interface (air/base.py).
   for small grids on the CPU, host-iterated parallel kernels otherwise);
 - levels.py: its multigrid levels in flat arrays (colours, neighbours, parents, children);
 - coupling.py: the snow's reaction onto the faces (the transposed interpolation);
-- turbulence.py: the Smagorinsky eddy diffusivity and the flakes' random walk in it.
+- slab_sums.py: its per-chunk sums, each chunk's row over its slab of faces and a list of the rest;
+- boundary_layer.py: the boundary-layer wind's flow rate held, and the rough walls' stress;
+- turbulence.py: the Smagorinsky eddy viscosity, in the momentum and in the flakes' random walk.
 """
 
 # The model's Taichi-free side, read by the registry (air/__init__.py) before anything is built.
@@ -39,8 +41,8 @@ def estimate(cells, spacing, sides, snow_count, air_cell, reaction, **_) -> dict
     faces and their outlier lists, and the flakes' sort bins at the grid's cell."""
     import math
 
-    from ..limits import CHUNKS, CELL_BYTES, GRID_CELL_BYTES, GRID_REACTION_FACE_BYTES, domain_box, grid_cells, grid_faces, grid_shape
-    from .slab_sums import outlier_bytes
+    from ..limits import (CHUNKS, CELL_BYTES, GRID_CELL_BYTES, GRID_REACTION_FACE_BYTES, domain_box, grid_cells,
+                          grid_faces, grid_shape, outlier_bytes)
     size, periodic = domain_box(cells, spacing, sides)
     shape = grid_shape(size, air_cell or spacing)
     out = math.prod(shape) * GRID_CELL_BYTES

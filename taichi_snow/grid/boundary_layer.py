@@ -24,7 +24,6 @@ z0)/z0) along its direction. On the grid with periodic sides:
 So the near-wall shear exists at the few cells per building that real time affords, where a
 no-slip wall would need the viscous sublayer resolved.
 """
-import math
 
 import numpy as np
 import taichi as ti
@@ -32,14 +31,7 @@ import taichi as ti
 from .. import runtime
 from ..limits import CHUNKS
 from ..runtime import fill
-from ..scene.schema import KARMAN
-from ..wind import profile_factor
-
-
-def drag_coefficient(distance: float, roughness: float) -> float:
-    """C_d = (kappa / ln((distance + z0) / z0))^2 of the log law at `distance` from a wall."""
-    return (KARMAN / math.log((distance + roughness) / roughness)) ** 2
-
+from ..physics import log_law, wall_drag
 
 def wall_sides(solid: np.ndarray, face_shapes, periodic) -> list:
     """Per component a, an i32 array over its faces: bit 2 b + s set when the face's two cells have
@@ -100,7 +92,7 @@ class BoundaryLayer:
         self.cpu = runtime.on_cpu()
         self.height, z0 = wind.law[source]
         self.roughness = z0
-        self.cd = tuple(drag_coefficient(0.5 * h, z0) for h in fluid.h)   # across each axis' wall
+        self.cd = tuple(wall_drag(0.5 * h, z0) for h in fluid.h)   # across each axis' wall
         shapes = fluid.face_shapes
         self.walls = tuple(runtime.field(ti.i32, s) for s in shapes)
         bits = wall_sides(solid, shapes, fluid.periodic)
@@ -110,7 +102,7 @@ class BoundaryLayer:
             fill(self.walls[a], bits[a])
             free = self._free(solid, a)
             y = (np.arange(shapes[a][1]) + (0.0 if a == 1 else 0.5)) * fluid.h[1]
-            prof = np.broadcast_to(profile_factor(y, self.height, self.roughness)[None, :, None], shapes[a])
+            prof = np.broadcast_to(log_law(y, self.height, self.roughness)[None, :, None], shapes[a])
             self.free_count.append(int(free.sum()))
             self.shape_mean.append(float(prof[free].mean()) if free.any() else 0.0)
         self.held = tuple(a for a in (0, 2) if self.free_count[a] > 0)
@@ -139,7 +131,7 @@ class BoundaryLayer:
         for a in range(3):
             fs = self.f.face_shapes[a]
             y = (np.arange(fs[1]) + (0.0 if a == 1 else 0.5)) * self.f.h[1]
-            u = np.broadcast_to(profile_factor(y, self.height, self.roughness)[None, :, None] * speed_direction[a], fs)
+            u = np.broadcast_to(log_law(y, self.height, self.roughness)[None, :, None] * speed_direction[a], fs)
             out.append(np.ascontiguousarray(u))
         return out
 

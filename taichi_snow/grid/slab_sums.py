@@ -28,23 +28,9 @@ import taichi as ti
 
 from .. import runtime
 from ..chunk_sums import ChunkSums
+from ..limits import outlier_capacity
 
 HALO = 2               # x-faces beyond a chunk's slab that its row holds: the stencil's cell and one of drift
-OUTLIER_SHARE = 16     # a chunk's list holds the 24 faces of 1/OUTLIER_SHARE of its flakes
-MIN_OUTLIERS = 64      # ... and of at least this many
-FACES_PER_FLAKE = 24   # 8 faces for each of the 3 components
-
-
-def outlier_capacity(chunk_len: int) -> int:
-    """Entries of one chunk's outlier list (limits.py counts them)."""
-    return FACES_PER_FLAKE * max(MIN_OUTLIERS, chunk_len // OUTLIER_SHARE)
-
-
-def outlier_bytes(owners: int, chunks: int) -> int:
-    """Bytes of the outlier lists of `chunks` chunks of `owners` flakes: an i32 face and a float each."""
-    from ..limits import FLOAT, INT
-    return chunks * outlier_capacity(-(-max(1, owners) // chunks)) * (INT + FLOAT)
-
 
 @ti.data_oriented
 class SlabSums:

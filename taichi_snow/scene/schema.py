@@ -24,7 +24,6 @@ TURBULENCE = ("none", "smagorinsky")
 WALL_SMAGORINSKY = 0.1
 INITIAL = ("column", "spawn")
 WIND_TYPES = ("global", "local", "boundary_layer")
-KARMAN = 0.41            # von Karman's constant, of the boundary layer's log law
 QUALITIES = ("fast", "balanced", "accurate")
 MAX_WIND_SOURCES = 32   # each global source owns one bit of a per-particle mask
 
@@ -192,13 +191,13 @@ SECTIONS = {
         Key("speed", "number", None, "Used only by `boundary_layer` (and required there): the mean wind speed "
             "at `height`.", unit="m/s", gt=0, shown="-"),
         Key("height", "number", 10.0, "Used only by `boundary_layer`: the reference height of `speed` over "
-            "the ground (10 m is the meteorological standard).", unit="m", gt=0),
+            "the ground (10 m is the meteorological standard).", unit="m", gt=0, shown="`10.0` (boundary_layer)"),
         Key("roughness", "number", 0.03, "Used only by `boundary_layer`: the aerodynamic roughness length z0 "
             "of the ground and of every solid face (0.03 m: open flat terrain; 2e-4 m: fresh snow; 0.5-1 m: "
             "suburbs and towns). The walls take the log law's stress at the first cell (a wall function).",
-            unit="m", gt=0),
+            unit="m", gt=0, shown="`0.03` (boundary_layer)"),
         Key("direction", "vec3", (1.0, 0.0, 0.0), "Used only by `boundary_layer`: where the wind blows to, "
-            "horizontal (y = 0); normalised.", shown="`[1, 0, 0]`"),
+            "horizontal (y = 0); normalised.", shown="`[1, 0, 0]` (boundary_layer)"),
         Key("force", "vec3", None, "A constant acceleration added to the chosen air.", unit="m/s^2", shown="-"),
         Key("velocity", "vec3", None, "A target wind speed: the air is driven toward it with "
             "`f = (velocity - u) / relax`, where `u` is the particle's velocity.", unit="m/s", shown="-"),

@@ -162,3 +162,23 @@ def test_the_particle_air_feels_the_profile_as_a_velocity_target():
         low, high = np.median(gain[p[:, 1] < 8.0]), np.median(gain[p[:, 1] > 20.0])
         assert low == pytest.approx(high, rel=0.1)    # the target grows with height as the log law
         assert np.abs(v[:, 0]).max() < 0.1 * np.abs(v[:, 2]).max()  # along the direction, -z
+
+
+def test_the_friction_threshold_is_the_wall_functions_u_star():
+    """cover.erosion.friction_threshold (u*t) stands for the speed whose u* it is: under a boundary
+    layer the wall function's (its roughness, at the sampling height), else the law over snow."""
+    from taichi_snow.cover.erosion import near_law
+    from taichi_snow.physics import Z0_SNOW
+    cover = {"cell": 4.0, "erosion": {"friction_threshold": 0.2}}
+    sc = Scene.from_dict({**grid_layer({"roughness": 2e-4}).to_dict(), "cover": cover, "snow": {"count": 500}})
+    assert sc.cover.erosion.threshold is None and sc.cover.erosion.friction_threshold == 0.2
+    with Simulation(sc) as sim:
+        height = sim.air.near_height                  # half a cell over the ground
+        U_t = sim.erosion.threshold
+        assert KAPPA * U_t / math.log((height + 2e-4) / 2e-4) == pytest.approx(0.2, rel=1e-9)
+        assert sim.air.layer.cd[1] == pytest.approx(wall_drag(height, 2e-4))    # the wall function's own
+    calm = Scene.from_dict({"name": "c", "cover": cover})
+    assert near_law(calm, 2.0) == pytest.approx((KAPPA / math.log(2.0 / Z0_SNOW)) ** 2)
+    with pytest.raises(SceneError) as e:
+        Scene.from_dict({"name": "c", "cover": {"erosion": {"friction_threshold": 0.2, "threshold": 5}}})
+    assert e.value.key == "cover.erosion.friction_threshold"

@@ -10,8 +10,10 @@ it, up to half the wind lost, measured); on the
 particle air, the w2-weighted mean of the free air particles within the snow's reach, `height` one
 lattice spacing (the first free layer over the ground). Reading it per column was 4-16 readings
 of the same blur of the air per cell, and most of the cover's cost on the particle air. The friction
-velocity is taken from it by the log law over snow, u* = kappa U / ln(height / Z0), and so is the
-threshold's, from `threshold`.
+velocity is taken from it by the log law over snow, u* = kappa U / ln(height / Z0), or under a
+boundary_layer wind by the grid's wall function, u* = kappa U / ln((height + z0) / z0) at the wind's
+roughness (near_law); so is the threshold's, from `threshold`, or the threshold is the speed whose u*
+is `friction_threshold` (u*t, the literature's way to say it).
 
   - Erosion: a column whose U passes `threshold` loses snow at the Tominaga-type flux
     A rho_air (u*^2 - u*t^2) (kg/m^2/s, scaled by `accelerate` like the snowfall), into its
@@ -39,7 +41,7 @@ import numpy as np
 import taichi as ti
 
 from .. import runtime
-from ..physics import KAPPA, RHO_AIR, Z0_SNOW as Z0
+from ..physics import KAPPA, RHO_AIR, Z0_SNOW as Z0, wall_drag
 from ..rng import uniform
 from ..runtime import fill
 
@@ -51,6 +53,15 @@ LIFT_GAP = 1e-3     # m: a lifted flake starts this far above the snow
 SETTLE, LIFT, BLOWN = 0, 1, 2
 
 
+def near_law(scene, height) -> float:
+    """u*^2 / U^2 of the log law, U read `height` over the surface: under a boundary_layer wind the
+    wall function's (physics.wall_drag at its roughness), else the law over snow, ln(height / Z0)."""
+    layer = [w for w in scene.wind if w.type == "boundary_layer"]
+    if layer:
+        return wall_drag(height, float(layer[0].roughness))
+    return (KAPPA / math.log(height / Z0)) ** 2
+
+
 @ti.data_oriented
 class Erosion:
     def __init__(self, scene, cover, air, count):
@@ -58,8 +69,9 @@ class Erosion:
         self.cover, self.air = cover, air           # the air model (air/base.py): near_wind, near_height
         self.seed = int(scene.seed)
         self.height = float(air.near_height)
-        self.threshold = float(e.threshold)
-        law = (KAPPA / math.log(self.height / Z0)) ** 2            # u*^2 / U^2
+        law = near_law(scene, self.height)                           # u*^2 / U^2 at the sampling height
+        # the speed threshold, or the one whose u* is friction_threshold
+        self.threshold = float(e.threshold) if e.threshold is not None else float(e.friction_threshold) / math.sqrt(law)
         # quanta of depth lifted per simulated second per (U^2 - U_t^2)
         self.coef = float(e.rate) * RHO_AIR * law / float(c.density) * float(c.accelerate) / cover.dq
         self.kick = float(cover.budget.fall_speed)     # a lifted flake leaves at 1-2x its fall speed

@@ -216,7 +216,8 @@ class WatchdogCfg(_Cfg):
 
 @dataclass(eq=False)
 class ErosionCfg(_Cfg):
-    threshold: float = D("erosion.threshold")
+    threshold: float | None = D("erosion.threshold")      # None: from friction_threshold
+    friction_threshold: float | None = D("erosion.friction_threshold")
     rate: float = D("erosion.rate")
 
 

@@ -283,7 +283,13 @@ SECTIONS = {
         Key("threshold", "number", 5.0, "The near-surface wind speed above which the cover is lifted, and "
             "below which landing flakes settle only in part (`1 - (U / threshold)^2` of them). 5 m/s at "
             "the sampling height is a friction velocity of about 0.2 m/s, the middle of the 0.15-0.25 m/s "
-            "that snowdrift models use for fresh snow.", unit="m/s", gt=0),
+            "that snowdrift models use for fresh snow. Give this or `friction_threshold`, not both.",
+            unit="m/s", gt=0, shown="`5.0`, unless `friction_threshold` is given"),
+        Key("friction_threshold", "number", None, "The threshold as the literature gives it: the friction "
+            "velocity u*t (0.15-0.25 m/s for fresh snow) at which the wind lifts the cover. It is compared "
+            "with the near-surface u* of the log law, under a `boundary_layer` wind the wall function's own "
+            "(its `roughness`), else over snow (0.1 mm); it stands for the speed `threshold` that gives that "
+            "u* at the sampling height.", unit="m/s", gt=0, shown="-"),
         Key("rate", "number", 7e-4, "The erosion coefficient A of the Tominaga-type flux "
             "`A * rho_air * (u*^2 - u*t^2)` (kg/m^2/s), with the friction velocities `u*` from the "
             "near-surface wind by the log law over snow (roughness 0.1 mm). `0` lifts nothing.", ge=0),

@@ -14,7 +14,7 @@ from .schema import SECTIONS, Key
 _KIND_WORDS = {"number": "number", "integer": "integer", "string": "string", "bool": "`true` / `false`",
                "vec3": "vector", "cells": "3 integers >= 1", "layers": "list, subset of `[bottom, top]`",
                "path": "list of >= 2 points (vectors)", "box": "box", "sphere": "sphere",
-               "gust": "`{period, amplitude}`", "erosion": "`{threshold, rate}`"}
+               "gust": "`{period, amplitude}`", "erosion": "`{threshold or friction_threshold, rate}`"}
 
 
 def _num(v) -> str:

@@ -155,7 +155,13 @@ def _gust(ctx, key, v):
 
 
 def _erosion(ctx, key, v):
-    return section(ctx, key, v, "erosion")
+    e = section(ctx, key, v, "erosion")
+    if e["friction_threshold"] is not None:       # one of the two ways to say the threshold
+        if _given(v, "threshold"):
+            ctx.fail(f"{key}.friction_threshold", "give either 'threshold' (a speed) or 'friction_threshold' "
+                     "(u*t), not both")
+        e["threshold"] = None
+    return e
 
 
 _CONVERT = {"number": _number, "integer": _integer, "string": _string, "bool": _boolean, "choice": _choice,

@@ -353,13 +353,15 @@ class Simulation:
 
     def cover_balance(self) -> dict:
         """The cover's mass balance in quanta (exact integers): `held` on the cover, `carried` by the
-        flakes (and lifted, waiting for one), `delivered` by the snowfall (every flake's first load,
-        and the new load of each flake that settled). held + carried == delivered."""
+        flakes (and lifted, waiting for one), `delivered`: the laid snow (initial_depth) and the
+        snowfall's (every flake's first load, and the new load of each flake that settled; none
+        with snowfall false). held + carried == delivered."""
         c = self.cover
         landed = int(self.snow.respawned.to_numpy()[0])
-        carried = self.snow.count * c.quanta if self.erosion is None else self.erosion.carried(self.snow.count)
-        return {"held": c.quanta_held(), "carried": carried, "delivered": (self.snow.count + landed) * c.quanta,
-                "landed": landed}
+        carried = self.snow.count * c.fresh if self.erosion is None else self.erosion.carried(self.snow.count)
+        laid = c.laid * c.shape[0] * c.shape[1]
+        return {"held": c.quanta_held(), "carried": carried, "delivered": laid + (self.snow.count + landed) * c.fresh,
+                "landed": landed, "laid": laid}
 
     def _cover_stats(self, snap) -> dict:
         """The cover's depths and its mass balance (cover_balance)."""
@@ -372,7 +374,7 @@ class Simulation:
             "cover_max_depth_m": float(max(top.max(), snap["ground_depth"].max())),
             "cover_volume_m3": float(held * c.budget.quantum),
             "cover_mass_kg": float(held * c.budget.quantum * self.scene.cover.density),
-            "cover_mass_error": float((held + carried - delivered) / delivered),
+            "cover_mass_error": float((held + carried - delivered) / max(delivered, 1)),
             "cover_columns": [int(n) for n in c.shape],
             "snow_deposited": landed,
             "snow_eroded": lifted,                  # flakes lifted off the cover by the wind

@@ -211,7 +211,7 @@ class Snow:
                         if where == TOP:          # (the sheltered ground under a roof keeps what lands)
                             fate, p, u = self.erosion.fate(self.id[i], sub, c, p, u)
                     if fate == SETTLE:
-                        load = self.cover.quanta            # the quanta of snow it brings down
+                        load = self.cover.fresh             # the quanta of snow it brings down
                         if ti.static(self.erodes):
                             load = self.erosion.load_of(self.id[i])
                         self.cover.deposit(p, c, load, where == LOW)

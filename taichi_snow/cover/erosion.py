@@ -96,13 +96,13 @@ class Erosion:
         self.lifts = runtime.vector(2, ti.i32, n)         # this substep's lifts: (id / CARRIERS, the column's flat index)
         self.n_lifts = runtime.field(ti.i32, ())          # ... how many (each carrier lifts at most once a substep)
         self.counts = runtime.field(ti.i32, 2)            # [flakes lifted from the cover, flakes blown on]
-        fill(self.load, np.full(n, cover.quanta, np.int32))
+        fill(self.load, np.full(n, cover.fresh, np.int32))
 
     # -- the flake's side (Snow.flake) --------------------------------------------------------------
     @ti.func
     def load_of(self, fid):
         """The quanta that flake `fid` (its id) brings down when it settles."""
-        load = self.cover.quanta
+        load = self.cover.fresh
         if fid % CARRIERS == 0:
             load = self.load[fid // CARRIERS]
         return load
@@ -111,7 +111,7 @@ class Erosion:
     def renew(self, fid):
         """A new flake (after it settled) carries a flake's share."""
         if fid % CARRIERS == 0:
-            self.load[fid // CARRIERS] = self.cover.quanta
+            self.load[fid // CARRIERS] = self.cover.fresh
 
     @ti.func
     def fate(self, fid, sub, c, p, u):
@@ -216,7 +216,7 @@ class Erosion:
         """Quanta the flakes carry and the quanta waiting to be carried (between steps: no share due)."""
         n = -(-count // CARRIERS)
         load = self.load.to_numpy()[:n].astype(np.int64)
-        others = (count - n) * self.cover.quanta          # every other flake carries one share
+        others = (count - n) * self.cover.fresh           # every other flake carries a new flake's share
         return int(load.sum()) + others + int(self.lifted.to_numpy().astype(np.int64).sum())
 
     def fields(self):

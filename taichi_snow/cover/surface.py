@@ -83,6 +83,9 @@ class Cover:
         self.roofed = bool(np.any(base > ground + ROOF_EPS))   # any roof: the ground under roofs has its own layer
         self.open = base <= ground + ROOF_EPS       # columns with nothing built above (NumPy, for stats)
         self.quanta = int(budget.quanta)
+        self.fresh = self.quanta if scene.cover.snowfall else 0     # the quanta a new flake brings
+        # the laid snow: whole quanta on every column's top surface (initial_depth)
+        self.laid = int(round(float(scene.cover.initial_depth) / float(budget.depth_per_quantum)))
         self.dq = float(budget.depth_per_quantum)   # m of depth per quantum in a column
         self.slope = math.tan(math.radians(float(scene.cover.repose)))
         self.slides = float(scene.cover.repose) < 90.0
@@ -104,6 +107,8 @@ class Cover:
         fill(self.base, base)
         if self.terrain:
             fill(self.ground, ground)
+        if self.laid:
+            fill(self.top, np.full(self.shape, self.laid, np.int32))
 
     # -- the columns -------------------------------------------------------------------------
     @ti.func

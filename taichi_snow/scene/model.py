@@ -228,6 +228,8 @@ class CoverCfg(_Cfg):
     accelerate: float = D("cover.accelerate")
     density: float = D("cover.density")
     repose: float = D("cover.repose")
+    initial_depth: float = D("cover.initial_depth")
+    snowfall: bool = D("cover.snowfall")
     erosion: ErosionCfg | None = None      # None: no erosion
 
 

@@ -274,6 +274,12 @@ SECTIONS = {
         Key("repose", "number", 40.0, "Angle of repose: where the snow's surface is steeper than this (or "
             "its face at a roof's edge is), snow slides downhill, conserving mass, until it is not. "
             "`90` switches sliding off.", unit="degrees", gt=0, le=90),
+        Key("initial_depth", "number", 0.0, "Snow already lying at the start: this depth on every column's "
+            "top surface (the ground, the roofs, the terrain; not the sheltered ground under a mesh roof), in "
+            "whole quanta. With `erosion` the wind moves it.", unit="m", ge=0),
+        Key("snowfall", "bool", True, "Whether the flakes bring new snow. `false`: they fall and carry what "
+            "the wind lifts, but bring none of their own, so only the laid snow (`initial_depth`) moves: a "
+            "ground blizzard. `rate` still sets the quantum.", ),
         Key("erosion", "erosion", None, "The wind lifts the cover where it blows faster than `threshold` "
             "near the surface, and the lifted snow travels on flakes and lands again downwind (see \"Erosion "
             "and drift\"). Absent: no erosion (nothing of it is built), and every flake that lands stays.",

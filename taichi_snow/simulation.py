@@ -181,12 +181,13 @@ class Simulation:
     def step(self, n: int = 1):
         """Advance n steps of dt, each split into substeps (fixed, or adaptive when stable).
 
-        The flakes are counting-sorted by cell every SORT_EVERY steps. The watchdog's flag is read
+        The flakes are counting-sorted by cell every SORT_EVERY steps, and every step the air asks for
+        one (needs_sort: the grid under heavy snow). The watchdog's flag is read
         every `watchdog_every` steps and after the last step."""
         t0 = time.perf_counter()
         n = int(n)
         for k in range(n):
-            if self.steps_done % SORT_EVERY == 0:
+            if self.steps_done % SORT_EVERY == 0 or self.air.needs_sort():
                 if self.profile is not None:
                     ti.sync()
                     t_sort = time.perf_counter()

@@ -143,8 +143,11 @@ class Snow:
         explicit (paper), or integrated exactly over dt toward su / sw (stable; exact_drag)."""
         g = ti.Vector([0.0, -GRAVITY, 0.0])
         if ti.static(self.stable and self.air.uniform):   # the wind itself is the drag's target
-            ef = self.uniform_drag[None]
-            u = u + (s.wind - u) * ef[0] + g * ef[1]
+            if s.mu > 0.0:
+                u = self.exchange(u, s, dt)
+            else:
+                ef = self.uniform_drag[None]
+                u = u + (s.wind - u) * ef[0] + g * ef[1]
         elif ti.static(self.stable):
             ef = self.exact_drag(self.b[None] * s.sw, self.rate_dt[None][0] * s.sw, dt)
             u_air = s.su / ti.max(s.sw, TINY_WEIGHT)
@@ -152,6 +155,23 @@ class Snow:
         else:
             u = u + dt * (-self.b[None] * (u * s.sw - s.su) + g)
         return u
+
+    @ti.func
+    def exchange(self, u, s, dt):
+        """The drag integrated exactly for the flake and the air it shares with the snow around it
+        (the snow's mass mu times the air's there, s.mu): the two relax toward their common velocity
+        at k (1 + mu), k = b sigma, while gravity pulls the snow, momentum kept:
+            w = u - U -> w e' + g frac',  e' = exp(-k (1 + mu) dt),
+            du = (mu g dt + w' - w) / (1 + mu),
+        so the air, given the impulse back (deposit), never overshoots the snow however heavy the
+        snow is (an explicit response of the air to each flake's exact drag grows without bound once
+        mu (1 - exp(-k dt)) passes 1). mu -> 0 is the drag toward a fixed wind."""
+        g = ti.Vector([0.0, -GRAVITY, 0.0])
+        k = self.b[None] * self.sigma * (1.0 + s.mu)
+        ef = self.exact_drag(k, self.rate_dt[None][0] * self.sigma * (1.0 + s.mu), dt)
+        w = u - s.wind
+        w1 = w * (1.0 - ef[0]) + g * ef[1]
+        return u + (g * (s.mu * dt) + w1 - w) / (1.0 + s.mu)
 
     @ti.func
     def exact_drag(self, k, x, dt):

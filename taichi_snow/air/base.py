@@ -10,7 +10,9 @@ For the flake (ti.funcs, called once per flake and substep from snow.Snow.flake)
     drags against: `su` = sum_j w_j u_j and `sw` = sum_j w_j (2.11), so that the drag's target is
     su / sw; `wind`, the air's velocity itself where the model has it without dividing (then
     `uniform` is True: sw is the same for every flake); `hit`, whether solid air is within the
-    collision distance; `idx`, `frac`, the model's interpolation stencil, handed back to `deposit`.
+    collision distance; `idx`, `frac`, the model's interpolation stencil, handed back to `deposit`;
+    `mu`, the snow's mass over the air's around the flake where the air integrates the exchange
+    with the flakes exactly (the grid under the stable integrator; else 0, see snow.Snow.exchange).
   - `deposit(i, s, J)`: flake i's reaction (2.13), its velocity change J by the drag alone, given
     back to the air (the particle air sums it over the same pairs inside `sample` instead).
   - `solid_at(p, s) -> bool`: whether a flake that moved to p collides with a solid (a building,
@@ -26,7 +28,8 @@ For the step:
     cover (the reaction applied); `couple(snow)`: called once by the snow, returns the per-chunk
     sums its flakes add their reaction into (chunk_sums.ChunkSums), or None.
   - `sort_cell`: the cell by which the flakes are sorted for locality, or None (not sorted);
-    `sorted()`: called (host) after each sort, for what the air keeps of the flakes' order.
+    `sorted()`: called (host) after each sort, for what the air keeps of the flakes' order;
+    `needs_sort()`: whether the next step sorts the flakes whatever SORT_EVERY says (host).
   - `substeps(dt, stable) -> int`: the least substeps this air needs for a step of dt;
     `max_speed()`: its fastest speed now, m/s.
 For the readouts:
@@ -45,7 +48,7 @@ import taichi as ti
 def sample_type():
     """The struct that `sample` returns (made after ti.init, in the runtime's precision)."""
     return ti.types.struct(su=ti.types.vector(3, float), sw=float, wind=ti.types.vector(3, float), hit=ti.i32,
-                           idx=ti.types.matrix(3, 6, ti.i32), frac=ti.types.matrix(3, 3, float))
+                           idx=ti.types.matrix(3, 6, ti.i32), frac=ti.types.matrix(3, 3, float), mu=float)
 
 
 @ti.func
@@ -75,7 +78,7 @@ class AirModel:
     @ti.func
     def empty_sample(self, su, sw):
         return self.Sample(su=su, sw=sw, wind=ti.Vector([0.0, 0.0, 0.0]), hit=0,
-                           idx=ti.Matrix.zero(ti.i32, 3, 6), frac=ti.Matrix.zero(float, 3, 3))
+                           idx=ti.Matrix.zero(ti.i32, 3, 6), frac=ti.Matrix.zero(float, 3, 3), mu=0.0)
 
     @ti.func
     def deposit(self, i, s, J):
@@ -91,6 +94,9 @@ class AirModel:
 
     def sorted(self):
         pass
+
+    def needs_sort(self) -> bool:
+        return False
 
     def phases(self) -> list:
         return []

@@ -35,6 +35,9 @@ from .fluid import Fluid, grid_shape
 from .turbulence import Eddies
 
 GRID_CFL = 1.0         # the largest displacement in a substep, in cells (air or mover)
+# A sort cell whose snow outweighs its air this many times over asks for a sort every step: the exact
+# exchange reads the loading of the last sort, and heavy snow falls through a cell within a few steps
+HEAVY_LOADING = 1.0
 CELL_NS = 10           # per cell and substep, for choosing serial loops
 FLUID, BUILDING, MOVER, GROUND = 0, 1, 2, 3   # Fluid.solid's values; GROUND: a mesh building's or the terrain's
 # cells (solid to the air; the snow meets the exact surface instead, geometry/field.py)
@@ -215,7 +218,10 @@ class GridAir(AirModel):
         """The wind interpolated at p over the faces of its stencil (Mac.stencils), kept for deposit."""
         idx, frac = self.fluid.stencils(p)
         w = self.fluid.gather(self.fluid.u, idx, frac)
-        return self.Sample(su=w * self.sigma, sw=self.sigma, wind=w, hit=0, idx=idx, frac=frac)
+        mu = 0.0
+        if ti.static(self.exchanges):    # the snow's mass over the air's in the flake's cell, at the last sort
+            mu = self.loading[self.snow.bins.linear(self.snow.bins.cell_coord(p))]
+        return self.Sample(su=w * self.sigma, sw=self.sigma, wind=w, hit=0, idx=idx, frac=frac, mu=mu)
 
     @ti.func
     def deposit(self, i, s, J):
@@ -255,12 +261,39 @@ class GridAir(AirModel):
         if self.reacts:
             self.coupling = Coupling(self, snow.count, self.spacing, self.cfg, snow.serial)
             self.sums = self.coupling.sums
+        # the stable integrator's exchange between a flake and the air it reads, exact for the snow's
+        # local mass (snow.Snow.exchange): the loading of each sort cell, made at every sort
+        self.exchanges = self.reacts and self.cfg.stable and snow.sorts
+        if self.exchanges:
+            self.loading = runtime.field(float, snow.bins.n_cells)
+            self.heavy = None
         return self.sums
 
     def sorted(self):
-        """The flakes were sorted: each chunk's slab of faces for the reaction's sums (grid/slab_sums.py)."""
+        """The flakes were sorted: each chunk's slab of faces for the reaction's sums (grid/slab_sums.py),
+        and the snow's mass loading of each cell for the exact exchange."""
         if self.reacts:
             self.sums.home(self.snow.count)
+        if self.exchanges:
+            self._load()
+            self.heavy = None
+
+    def needs_sort(self) -> bool:
+        """Heavy snow (a cell's loading over HEAVY_LOADING at the last sort): a sort every step, so
+        that the exchange's loading follows the falling snow."""
+        if not self.exchanges:
+            return False
+        if self.heavy is None:     # after a sort, or a checkpoint's loading
+            self.heavy = bool(self.loading.to_numpy().max() > HEAVY_LOADING)
+        return self.heavy
+
+    @ti.kernel
+    def _load(self):
+        """mu of each sort cell: its flakes' mass over its air's, count alpha_b spacing^3 / volume."""
+        b = self.snow.bins
+        vol = ti.static(self.spacing ** 3 / (b.cell[0] * b.cell[1] * b.cell[2]))
+        for c in range(b.n_cells):
+            self.loading[c] = ti.cast(b.cell_start[c + 1] - b.cell_start[c], float) * self.snow.alpha_b[None] * vol
 
     @ti.func
     def react(self, t, dt, sub, step):
@@ -417,4 +450,6 @@ class GridAir(AirModel):
             out.update({"grid.mover_centre": self.centre, "grid.mover_vel": self.centre_vel})
         if self.reacts:
             out.update({f"grid.reaction_{k}": f for k, f in self.sums.fields().items()})
+        if self.exchanges:
+            out["grid.loading"] = self.loading
         return out

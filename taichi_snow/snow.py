@@ -143,7 +143,7 @@ class Snow:
         explicit (paper), or integrated exactly over dt toward su / sw (stable; exact_drag)."""
         g = ti.Vector([0.0, -GRAVITY, 0.0])
         if ti.static(self.stable and self.air.uniform):   # the wind itself is the drag's target
-            if s.mu > 0.0:
+            if s.mu > 0.0:                               # heavy snow around it (the air's EXCHANGE_FROM)
                 u = self.exchange(u, s, dt)
             else:
                 ef = self.uniform_drag[None]

@@ -38,6 +38,10 @@ GRID_CFL = 1.0         # the largest displacement in a substep, in cells (air or
 # A sort cell whose snow outweighs its air this many times over asks for a sort every step: the exact
 # exchange reads the loading of the last sort, and heavy snow falls through a cell within a few steps
 HEAVY_LOADING = 1.0
+# The loading from which a flake's exchange with its air is integrated exactly (Snow.exchange): below
+# it the snow is under 1 % of the pair's mass, the explicit response of the air is far from
+# overshooting (mu (1 - exp(-k dt)) < 0.01) and the drag toward a fixed wind differs by that share
+EXCHANGE_FROM = 0.01
 CELL_NS = 10           # per cell and substep, for choosing serial loops
 FLUID, BUILDING, MOVER, GROUND = 0, 1, 2, 3   # Fluid.solid's values; GROUND: a mesh building's or the terrain's
 # cells (solid to the air; the snow meets the exact surface instead, geometry/field.py)
@@ -220,7 +224,10 @@ class GridAir(AirModel):
         w = self.fluid.gather(self.fluid.u, idx, frac)
         mu = 0.0
         if ti.static(self.exchanges):    # the snow's mass over the air's in the flake's cell, at the last sort
-            mu = self.loading[self.snow.bins.linear(self.snow.bins.cell_coord(p))]
+            if self.load_max[None] > EXCHANGE_FROM:
+                mu = self.loading[self.snow.bins.linear(self.snow.bins.cell_coord(p))]
+                if mu <= EXCHANGE_FROM:
+                    mu = 0.0
         return self.Sample(su=w * self.sigma, sw=self.sigma, wind=w, hit=0, idx=idx, frac=frac, mu=mu)
 
     @ti.func
@@ -266,6 +273,7 @@ class GridAir(AirModel):
         self.exchanges = self.reacts and self.cfg.stable and snow.sorts
         if self.exchanges:
             self.loading = runtime.field(float, snow.bins.n_cells)
+            self.load_max = runtime.field(float, ())
             self.heavy = None
         return self.sums
 
@@ -284,7 +292,7 @@ class GridAir(AirModel):
         if not self.exchanges:
             return False
         if self.heavy is None:     # after a sort, or a checkpoint's loading
-            self.heavy = bool(self.loading.to_numpy().max() > HEAVY_LOADING)
+            self.heavy = bool(self.load_max[None] > HEAVY_LOADING)
         return self.heavy
 
     @ti.kernel
@@ -292,8 +300,11 @@ class GridAir(AirModel):
         """mu of each sort cell: its flakes' mass over its air's, count alpha_b spacing^3 / volume."""
         b = self.snow.bins
         vol = ti.static(self.spacing ** 3 / (b.cell[0] * b.cell[1] * b.cell[2]))
+        self.load_max[None] = 0.0
         for c in range(b.n_cells):
-            self.loading[c] = ti.cast(b.cell_start[c + 1] - b.cell_start[c], float) * self.snow.alpha_b[None] * vol
+            mu = ti.cast(b.cell_start[c + 1] - b.cell_start[c], float) * self.snow.alpha_b[None] * vol
+            self.loading[c] = mu
+            ti.atomic_max(self.load_max[None], mu)
 
     @ti.func
     def react(self, t, dt, sub, step):
@@ -451,5 +462,5 @@ class GridAir(AirModel):
         if self.reacts:
             out.update({f"grid.reaction_{k}": f for k, f in self.sums.fields().items()})
         if self.exchanges:
-            out["grid.loading"] = self.loading
+            out.update({"grid.loading": self.loading, "grid.loading_max": self.load_max})
         return out

@@ -185,9 +185,9 @@ def test_the_friction_threshold_is_the_wall_functions_u_star():
 
 
 def test_the_cube_bench_reads_its_lengths_where_the_floor_flow_turns():
-    """layer_cube.crossing: the distance at which a floor flow, backward first, turns forward, by linear
+    """validation.crossing (the cubes' X_R and x_F): the distance at which a floor flow, backward first, turns forward, by linear
     interpolation; 0 when it never runs backward, inf when it never turns back."""
-    from taichi_snow.bench.layer_cube import crossing
+    from taichi_snow.bench.validation import crossing
     h = 0.25
     assert crossing(np.array([0.0, -0.2, -0.4, -0.1, 0.3, 0.5]), h) == pytest.approx((3 + 0.1 / 0.4) * h)   # between 3 and 4
     assert crossing(np.array([0.1, 0.2, 0.3]), h) == 0.0

@@ -6,5 +6,6 @@
 - speed.py: raw speed and the phases' profile; roofline.py: each grid phase against its bytes' floor;
   timing.py: median timing helpers;
 - solvers.py: the pressure solvers side by side;
-- validation.py: the grid air against published results (cavity, cube).
+- validation.py: the grid air against published results (cavity, cube);
+  layer_cube.py: the cube in the boundary-layer wind, through a scene.
 """

@@ -24,8 +24,9 @@ import time
 import numpy as np
 
 from .timing import machine
+from .validation import H, crossing, reattachment
 
-H, U = 1.0, 1.0
+U = 1.0
 LENGTH, HEIGHT, WIDTH = 14.0, 2.0, 6.0
 FRONT = 3.0                      # the windward face's x, m
 ROUGHNESS = 1e-4                 # m
@@ -45,19 +46,6 @@ def scene(n_per_h):
         "time": {"dt": 0.5 * h / U}, "air": {"model": "grid", "advection": "maccormack"}, "snow": {"count": 0},
         "wind": [{"type": "boundary_layer", "speed": U, "height": H, "roughness": ROUGHNESS}],
         "buildings": [{"box": {"min": [FRONT, 0, z0], "max": [FRONT + H, H, z0 + H]}}]})
-
-
-def crossing(u, h):
-    """Distance (in H) from the start of u (the face at the cube) to where u, negative first, turns
-    positive, linearly interpolated; 0 if u never runs backward, inf if it never turns back."""
-    back = np.nonzero(u < 0.0)[0]
-    if back.size == 0:
-        return 0.0
-    up = np.nonzero(u[back[0]:] > 0.0)[0]
-    if up.size == 0:
-        return float("inf")
-    k = back[0] + up[0]
-    return float((k - 1 + (-u[k - 1]) / (u[k] - u[k - 1])) * h / H)
 
 
 def run_one(n_per_h, seconds=SECONDS, say=print):
@@ -81,7 +69,7 @@ def run_one(n_per_h, seconds=SECONDS, say=print):
         profile = sim.air.fluid.u[0].to_numpy()[int(round(1.5 / h)), :, :].astype(np.float64).mean(axis=1)
     # behind: the faces from the lee face on (the face at i_lee is the cube's own, 0); in front: from the
     # windward face's cell upstream (face i_front is the cube's; the floor flow at half a cell out first)
-    x_r = crossing(floor[i_lee + 1:], h) + h / H
+    x_r = reattachment(floor, i_lee, h)
     x_f = crossing(floor[:i_front][::-1], h)
     x_f = x_f + 0.5 * h / H if x_f > 0 else 0.0
     out = {"n_per_h": n_per_h, "cells": [int(c) for c in sc.domain.cells], "seconds": seconds,

@@ -236,20 +236,25 @@ def _fringe(u: ti.template(), a: ti.template(), h: float, x0: float, x1: float, 
             u[I] = target + (u[I] - target) * keep
 
 
+def crossing(u, h):
+    """Distance (in H) from the start of u to where u, negative first, turns positive, linearly
+    interpolated between its samples h apart; 0 if u never runs backward, inf if it never turns back."""
+    back = np.nonzero(u < 0.0)[0]
+    if back.size == 0:
+        return 0.0
+    up = np.nonzero(u[back[0]:] > 0.0)[0]
+    if up.size == 0:
+        return float("inf")
+    k = back[0] + up[0]                    # u[k-1] <= 0 < u[k]
+    return float((k - 1 + (-u[k - 1]) / (u[k] - u[k - 1])) * h / H)
+
+
 def reattachment(mean_u, i_lee, h):
     """Distance (in H) from the lee face (u-face i_lee) to the primary reattachment: where mean_u,
     negative in the bubble behind the cube, turns positive again (a corner vortex's positive flow
     right at the lee face, before the reversed flow begins, is skipped). 0 if it never reverses."""
-    behind = mean_u[i_lee + 1:]
-    back = np.nonzero(behind < 0.0)[0]
-    if back.size == 0:
-        return 0.0
-    up = np.nonzero(behind[back[0]:] > 0.0)[0]
-    if up.size == 0:
-        return float("inf")
-    k = back[0] + up[0]                    # behind[k-1] <= 0 < behind[k]
-    x = (k - 1) + (-behind[k - 1]) / (behind[k] - behind[k - 1])
-    return float((x + 1) * h / H)
+    x = crossing(mean_u[i_lee + 1:], h)
+    return x + h / H if x > 0 else 0.0
 
 
 def settled(lengths, windows=SETTLED_WINDOWS, spread=SETTLED_SPREAD):

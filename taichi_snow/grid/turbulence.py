@@ -201,14 +201,12 @@ class Eddies:
         self.tmp[a][I] = v
 
     @ti.func
+    def copy(self, a: ti.template(), I, dt):
+        self.f.u[a][I] = self.tmp[a][I]
+
+    @ti.func
     def viscous(self, t, dt, sub, step):
-        """u_a += dt sum_b d_b(nu_t d_b u_a) on the free faces (no flux through walls or solids)."""
-        f = self.f
-        for a in ti.static(range(3)):
-            ti.loop_config(serialize=self.serial)
-            for I in ti.grouped(ti.ndrange(*f.face_shapes[a])):
-                self.stress(a, I, dt)
-        for a in ti.static(range(3)):
-            ti.loop_config(serialize=self.serial)
-            for I in ti.grouped(ti.ndrange(*f.face_shapes[a])):
-                f.u[a][I] = self.tmp[a][I]
+        """u_a += dt sum_b d_b(nu_t d_b u_a) on the free faces (no flux through walls or solids), the
+        three components in one loop over the cells (Advection.each_face)."""
+        self.f.adv.each_face(self.stress, dt)
+        self.f.adv.each_face(self.copy, dt)

@@ -120,10 +120,12 @@ def test_the_wall_function_is_the_log_laws_stress_at_the_first_cell():
         assert bits[0, 4, 0] == 0 and after[0, 4, 0] == before[0, 4, 0] == U
 
 
-def test_the_eddy_viscosity_of_a_linear_shear():
+@pytest.mark.parametrize("advection", ["semi-lagrangian", "maccormack"])
+def test_the_eddy_viscosity_of_a_linear_shear(advection):
     """u_x = S y: nu_t = (C_s Delta)^2 S everywhere, the interior's flux balances (u'' = 0), and the top
-    and bottom layers, with no flux through the walls, change by -/+ dt nu_t S / h_y."""
-    sc = grid_layer({"speed": 1e-6}, turbulence="smagorinsky")
+    and bottom layers, with no flux through the walls, change by -/+ dt nu_t S / h_y; the advection
+    (which adds the stress in its last pass) carries the shear along x unchanged."""
+    sc = grid_layer({"speed": 1e-6}, turbulence="smagorinsky", advection=advection)
     S, dt = 0.2, 0.05
     with Simulation(sc) as sim:
         air = sim.air
@@ -138,7 +140,7 @@ def test_the_eddy_viscosity_of_a_linear_shear():
         nu = (WALL_SMAGORINSKY * delta) ** 2 * S
         assert np.allclose(air.eddies.nu.to_numpy(), nu, rtol=1e-5)
         before = air.fluid.u[0].to_numpy().astype(np.float64)
-        sim.run_phase("eddy viscosity", dt)
+        sim.run_phase("advect", dt)
         du = air.fluid.u[0].to_numpy().astype(np.float64) - before
         assert np.abs(du[:, 1:-1, :]).max() <= 1e-6
         assert np.allclose(du[:, 0, :], dt * nu * S / hy, rtol=1e-4)

@@ -21,31 +21,27 @@ def field(wind, snowfall=False, erosion=True):
         "cover": cover})
 
 
-def test_the_laid_snow_stays_in_calm_air_and_no_new_snow_comes():
-    with Simulation(field(0.0)) as sim:
+def test_the_laid_snow_stays_in_calm_air_and_a_blizzard_moves_it_with_its_mass():
+    """No snowfall: in calm air (the wind's strength 0) the laid snow stays as it was, though flakes land;
+    then in the wind it is lifted and moved, and the cover and the flakes hold exactly the laid snow."""
+    with Simulation(field(12.0)) as sim:
         c = sim.cover
         laid = int(round(DEPTH / c.dq))
         top0 = c.top.to_numpy()
         assert np.all(top0 == laid) and c.laid == laid and c.fresh == 0     # the roof too: every top surface
-        st = sim.stats()
-        assert st["cover_mean_depth_m"] == pytest.approx(laid * c.dq) == pytest.approx(DEPTH, abs=c.dq)
-        sim.step(120)
+        assert sim.stats()["cover_mean_depth_m"] == pytest.approx(laid * c.dq) == pytest.approx(DEPTH, abs=c.dq)
+        sim.set_wind(strength=0.0)
+        sim.step(96)
         b = sim.cover_balance()
         assert b["landed"] > 0                          # flakes fell and settled, bringing nothing
         assert np.array_equal(c.top.to_numpy(), top0)
         assert b["held"] == b["delivered"] == laid * c.shape[0] * c.shape[1] and b["carried"] == 0
-
-
-def test_a_ground_blizzard_moves_the_laid_snow_and_keeps_its_mass():
-    with Simulation(field(12.0)) as sim:
-        c = sim.cover
-        top0 = c.top.to_numpy()
+        sim.set_wind(strength=1.0)
         sim.step(240)
         b = sim.cover_balance()
         st = sim.stats()
         assert st["snow_eroded"] > 0                     # the wind lifted snow ...
-        moved = c.top.to_numpy() != top0
-        assert moved.sum() > 10                          # ... from columns and onto others
+        assert (c.top.to_numpy() != top0).sum() > 10     # ... from columns and onto others
         assert b["held"] + b["carried"] == b["delivered"] == b["laid"]     # exactly: no snowfall
         assert st["cover_mass_error"] == 0.0
 

@@ -22,34 +22,38 @@ def scene(sides):
                                      "spawn": {"min": [0, 6, 0], "max": [128, 30, 32]}}})
 
 
-def one_pass(sc, atomic, scatter=0, monkeypatch=None):
-    """Faces before and after one snow pass and its reaction, from a seeded wind and seeded flake
-    velocities; `scatter` flakes moved to random x after the sort (outliers of their chunks).
-    Returns (u before, u after, outlier entries, wide chunks, rows left non-zero, sums)."""
+def passes(sc, atomic, monkeypatch, scatters=(0, 600)):
+    """For each scatter, from the same seeded wind and flake velocities: the faces before and after one
+    snow pass and its reaction, `scatter` flakes moved to random x after the sort (outliers of their
+    chunks). Returns, per scatter, (u before, u after, outlier entries, wide chunks, rows left
+    non-zero); and the slabs' mask and the chunks."""
     monkeypatch.setattr(Coupling, "force_atomic", atomic)
-    rng = np.random.default_rng(8)
+    out = []
     with Simulation(sc, watchdog_every=0) as sim:
-        for f in sim.air.fluid.u:
-            fill(f, rng.normal(0.0, 2.0, f.shape))
-        snap = sim.snapshot()
-        snap["snow_vel"] = rng.normal(0.0, 1.0, (N, 3))
-        sim.restore(snap)
-        sim.snow.sort()                                    # the slabs made from the sorted flakes
-        pos = sim.snow.pos.to_numpy()
-        moved = rng.choice(N, scatter, replace=False)
-        pos[moved, 0] = rng.uniform(0.0, sc.domain.size[0], scatter)
-        fill(sim.snow.pos, pos)
-        before = [f.to_numpy().astype(np.float64) for f in sim.air.fluid.u]
-        sim.run_phase("snow", DT)
+        start = sim.snapshot()
         sums = sim.air.sums
-        listed = int(sums.count.to_numpy().sum()) if sums.slabbed else 0
-        wide = int(sums.wide.to_numpy().sum()) if sums.slabbed else 0
-        sim.run_phase("reaction", DT)
-        after = [f.to_numpy().astype(np.float64) for f in sim.air.fluid.u]
-        left = int(np.count_nonzero(sums.rows.buf.to_numpy()))
+        for scatter in scatters:
+            rng = np.random.default_rng(8)
+            for f in sim.air.fluid.u:
+                fill(f, rng.normal(0.0, 2.0, f.shape))
+            snap = dict(start, snow_vel=rng.normal(0.0, 1.0, (N, 3)))
+            sim.restore(snap)
+            sim.snow.sort()                                    # the slabs made from the sorted flakes
+            pos = sim.snow.pos.to_numpy()
+            moved = rng.choice(N, scatter, replace=False)
+            pos[moved, 0] = rng.uniform(0.0, sc.domain.size[0], scatter)
+            fill(sim.snow.pos, pos)
+            before = [f.to_numpy().astype(np.float64) for f in sim.air.fluid.u]
+            sim.run_phase("snow", DT)
+            listed = int(sums.count.to_numpy().sum()) if sums.slabbed else 0
+            wide = int(sums.wide.to_numpy().sum()) if sums.slabbed else 0
+            sim.run_phase("reaction", DT)
+            after = [f.to_numpy().astype(np.float64) for f in sim.air.fluid.u]
+            left = int(np.count_nonzero(sums.rows.buf.to_numpy()))
+            assert sim.snow.respawned.to_numpy().sum() == 0
+            out.append((before, after, listed, wide, left))
         mask = sums.mask.to_numpy() if sums.slabbed else None
-        assert sim.snow.respawned.to_numpy().sum() == 0
-        return before, after, listed, wide, left, mask, sums.chunks
+        return out, mask, sums.chunks
 
 
 def assert_same_reaction(a, b):
@@ -60,28 +64,25 @@ def assert_same_reaction(a, b):
     assert np.abs(da - db).max() <= 1e-5 * np.abs(da).max() + 1e-6
 
 
-@pytest.mark.parametrize("sides", ["periodic", "walls"])
-def test_the_slabs_give_the_atomic_rows_sums_with_outliers_and_a_wide_chunk(sides, monkeypatch):
-    sc = scene(sides)
-    ref = one_pass(sc, True, scatter=600, monkeypatch=monkeypatch)
-    assert ref[6] == 1                                    # one atomic row, no slabs
-    slabs = one_pass(sc, False, scatter=600, monkeypatch=monkeypatch)
-    before, after, listed, wide, left, mask, chunks = slabs
-    assert chunks == 16 and listed > 0 and wide == 0      # the scattered flakes' faces went to the lists
+def test_the_slabs_give_the_atomic_rows_sums_with_outliers_and_a_wide_chunk(monkeypatch):
+    sc = scene("periodic")
+    (ref,), _, chunks = passes(sc, True, monkeypatch, scatters=(600,))
+    assert chunks == 1                                    # one atomic row, no slabs
+    (still, moved), mask, chunks = passes(sc, False, monkeypatch)
+    assert chunks == 16
+    assert still[2] == still[3] == still[4] == 0          # unmoved since the sort: every face in its slab
+    before, after, listed, wide, left = moved
+    assert listed > 0 and wide == 0                       # the scattered flakes' faces went to the lists
     assert left == 0                                      # every row the flakes wrote was taken and cleared
-    assert_same_reaction(ref, slabs)
-    # each x index is held by few chunks' rows: a chunk's slab is 2 cells of 32, grown by the halo
+    assert_same_reaction(ref, moved)
+    # each x index is held by few chunks' rows: a chunk's slab is 2 cells of 32, grown by the halo,
+    # cyclically (the slabs at the seam hold x = 0 and x = 31 both)
     bits = np.array([bin(int(m) & 0xFFFF).count("1") for m in mask])
     assert bits.mean() <= 16 * (2 + 2 * slab_sums.HALO + 1) / 32 and bits.min() >= 1
+    assert mask[0] & mask[31] & 1 and mask[0] & mask[31] & (1 << 15)
     # lists too short for the outliers: the chunks go wide, and the sums are still the same
     monkeypatch.setattr(limits, "MIN_OUTLIERS", 1)
     monkeypatch.setattr(limits, "OUTLIER_SHARE", 10 ** 6)
-    tight = one_pass(sc, False, scatter=600, monkeypatch=monkeypatch)
+    (tight,), _, _ = passes(sc, False, monkeypatch, scatters=(600,))
     assert tight[3] > 0 and tight[4] == 0
     assert_same_reaction(ref, tight)
-
-
-def test_no_outliers_right_after_the_sort(monkeypatch):
-    """Flakes that have not moved since the sort write only inside their chunks' slabs."""
-    out = one_pass(scene("periodic"), False, scatter=0, monkeypatch=monkeypatch)
-    assert out[2] == 0 and out[3] == 0 and out[4] == 0

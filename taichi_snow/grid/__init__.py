@@ -85,6 +85,15 @@ def summary(scene, counts) -> str:
             f"(air.cell {a.cell or scene.domain.spacing:g} m{'' if a.cell else ' = domain.spacing'}), "
             f"{a.advection}, {a.slip} slip on solids, kinematic viscosity {a.kinematic_viscosity:g} m^2/s, "
             f"pressure to max |div u| <= {a.tolerance:g} 1/s in at most {a.max_iterations} iterations")
+    if a.turbulence == "smagorinsky":
+        line += f", Smagorinsky's eddy viscosity (C_s {a.smagorinsky:g})"
+    layer = [w for w in scene.wind if w.type == "boundary_layer"]
+    if layer:
+        from ..physics import friction_velocity
+        w = layer[0]
+        line += (f"\n  boundary layer: {w.speed:g} m/s at {w.height:g} m over roughness {w.roughness:g} m "
+                 f"(u* {friction_velocity(w.speed, w.height, w.roughness):.3g} m/s): rough walls, its flow rate "
+                 "held by a body force")
     flat = [axis for axis, n in zip("xyz", shape) if n == 1]
     if flat:
         line += (f"\n  one cell along {', '.join(flat)}: air.cell is about as coarse as the domain there, so the "

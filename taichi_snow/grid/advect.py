@@ -24,6 +24,8 @@ class Advection:
         self.nu = float(viscosity)
         self.serial = bool(serial)
         self.mac = scheme == "maccormack"
+        self.eddies = None       # grid/turbulence.Eddies, whose stress the last pass adds (set by it)
+        self.eddying = False
         from .. import runtime
         shapes = fluid.face_shapes
         self.extent = tuple(max(s[b] for s in shapes) for b in range(3))   # each_face's loop
@@ -80,7 +82,8 @@ class Advection:
 
     @ti.func
     def forward(self, a: ti.template(), I, dt):
-        """u^ = u at the departure point (and MacCormack's limiter range there)."""
+        """u^ = u at the departure point (and MacCormack's limiter range there); semi-Lagrangian's
+        last pass, which adds the eddies' stress."""
         f = self.f
         v = f.u[a][I]
         if f.face_free(a, I):
@@ -88,6 +91,8 @@ class Advection:
             v = f.sample_comp(a, f.u[a], p0)
             if ti.static(self.mac):
                 self.lo[a][I], self.hi[a][I] = self.range_at(a, f.u[a], p0)
+            elif ti.static(self.eddying):
+                v += self.eddies.stress(a, I, dt)
         self.tmp[a][I] = v
 
     @ti.func
@@ -99,6 +104,8 @@ class Advection:
         if f.face_free(a, I):
             back = f.sample_comp(a, self.tmp[a], self.departure(a, I, -dt))
             v = ti.min(ti.max(v + 0.5 * (f.u[a][I] - back), self.lo[a][I]), self.hi[a][I])
+            if ti.static(self.eddying):      # the eddies' stress, as in forward
+                v += self.eddies.stress(a, I, dt)
         self.back[a][I] = v
 
     @ti.func

@@ -365,12 +365,10 @@ class GridAir(AirModel):
         if self.has_wind:
             out.append(Phase("grid wind", "air", self.forcing,
                              "u_f += dt a_wind(x_f, u_f, t) on the fluid faces (global at fraction, local in region)"))
-        out.append(Phase("advect", "air", self.fluid.advect, f"u <- u(x - u dt), {self.fluid.advection}"))
+        eddies = " + dt div(nu_t grad u), nu_t = (C_s Delta)^2 |S| (no flux through walls)" if self.turbulent else ""
+        out.append(Phase("advect", "air", self.fluid.advect, f"u <- u(x - u dt){eddies}, {self.fluid.advection}"))
         if self.fluid.viscosity > 0:
             out.append(Phase("diffuse", "air", self.fluid.diffuse, "u += nu dt lap u (explicit)"))
-        if self.turbulent:
-            out.append(Phase("eddy viscosity", "air", self.eddies.viscous,
-                             "u += dt div(nu_t grad u), nu_t = (C_s Delta)^2 |S| (no flux through walls)"))
         if self.layer is not None:       # the rough walls, then the flow rate's hold, before the projection
             out += self.layer.phases(Phase)
         out.append(Phase("enforce", "air", self.fluid.enforce, "solid and wall faces take the solid's velocity"))

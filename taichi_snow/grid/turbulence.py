@@ -18,8 +18,9 @@ the drift grad K keeping well-mixed snow well mixed where K varies. K is 0 outsi
 cells and the fixed layers' still air). xi comes from rng.uniform3 (per flake, substep and seed),
 so the run is the same on any thread count. In still or uniform air |S| = 0 and nothing changes.
 
-The momentum (`viscous`) takes the same nu_t: u_a += dt sum_b d_b(nu_t d_b u_a), explicit, nu_t
-between two faces the mean of the cells around their midpoint. It is damped at the walls by taking
+The momentum takes the same nu_t: u_a += dt sum_b d_b(nu_t d_b u_a) (`stress`), explicit, from the
+velocity before the substep's advection and added in the advection's last pass (one pass over the
+faces less); nu_t between two faces the mean of the cells around their midpoint. It is damped at the walls by taking
 no flux through them: at the ground, the roofs and the solids' faces the wall function gives the
 stress (grid/boundary_layer.py), and at a rough wall in air (y+ = y u*/nu ~ 1e4 at the first cell,
 so van Driest's damping, 1 - exp(-y+/26), is 1 there) the mixing length C_s Delta is not cut by the
@@ -53,8 +54,8 @@ class Eddies:
         self.momentum = bool(momentum)
         self.serial = serial
         self.nu = runtime.field(float, self.shape)        # cell-centred eddy viscosity, m^2/s
-        if self.momentum:
-            self.tmp = tuple(runtime.field(float, s) for s in fluid.face_shapes)
+        if self.momentum:            # the advection adds the eddies' stress (grid/advect.py)
+            fluid.adv.eddies, fluid.adv.eddying = self, True
             self.stiffness = sum(2.0 / h ** 2 for h in self.h)   # the explicit limit: dt nu_t stiffness <= 1
         # (dt, 2 dt), made once per substep before the flakes read them: fast_math may regroup a
         # product of loop invariants differently in the fused and the profiled step (see snow.py)
@@ -187,26 +188,15 @@ class Eddies:
 
     @ti.func
     def stress(self, a: ti.template(), I, dt):
+        """dt sum_b d_b(nu_t d_b u_a) at free face I of u_a, from u before this substep's advection
+        (the advection adds it in its last pass: grid/advect.py)."""
         f = self.f
         v = f.u[a][I]
-        if f.face_free(a, I):
-            cap = ti.static(NU_SAFETY / self.stiffness) / dt
-            du = 0.0
-            for b in ti.static(range(3)):
-                for step in ti.static((-1, 1)):
-                    w, nu, ok = self.neighbour(a, I, b, step)
-                    if ok:
-                        du += ti.min(nu, cap) * (w - v) * ti.static(1.0 / self.h[b] ** 2)
-            v += dt * du
-        self.tmp[a][I] = v
-
-    @ti.func
-    def copy(self, a: ti.template(), I, dt):
-        self.f.u[a][I] = self.tmp[a][I]
-
-    @ti.func
-    def viscous(self, t, dt, sub, step):
-        """u_a += dt sum_b d_b(nu_t d_b u_a) on the free faces (no flux through walls or solids), the
-        three components in one loop over the cells (Advection.each_face)."""
-        self.f.adv.each_face(self.stress, dt)
-        self.f.adv.each_face(self.copy, dt)
+        cap = ti.static(NU_SAFETY / self.stiffness) / dt
+        du = 0.0
+        for b in ti.static(range(3)):
+            for step in ti.static((-1, 1)):
+                w, nu, ok = self.neighbour(a, I, b, step)
+                if ok:
+                    du += ti.min(nu, cap) * (w - v) * ti.static(1.0 / self.h[b] ** 2)
+        return dt * du

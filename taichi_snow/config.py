@@ -46,7 +46,6 @@ def features(scene, layout, cfg=None) -> list:
         f += ["viscosity"] if cfg.viscous else []
         f += [name for name, on in (("global_wind", any(w.type == "global" for w in scene.wind)),
                                     ("boundary_layer", any(w.type == "boundary_layer" for w in scene.wind)),
-                                    ("eddy_viscosity", scene.air.turbulence == "smagorinsky" and scene.air.model == "grid"),
                                     ("local_wind", any(w.type == "local" for w in scene.wind)),
                                     ("gusts", any(w.gust is not None for w in scene.wind)),
                                     ("wind_velocity", any(w.velocity is not None for w in scene.wind)),

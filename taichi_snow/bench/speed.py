@@ -280,8 +280,8 @@ def run(json_path=None, plot_path=None, md_path=None, quick=False, arch="cpu", s
         rows.append(row)
     # scaling: cost per flake from 10k to 1M over the 131k-air (or, quick, 16k-air) lattice
     cells = (32, 16, 32) if quick else (64, 32, 64)
-    counts = [10_000, 30_000, 100_000] if quick else [10_000, 30_000, 100_000, 300_000, 1_000_000]
-    scaling, rss = [], []
+    counts = [10_000, 100_000] if quick else [10_000, 30_000, 100_000, 300_000, 1_000_000]
+    scaling, rss, peer = [], [], None
     for n in counts:
         sim = Simulation(arch=arch, scene=sized(cells, n))
         sim.step(warm)
@@ -290,12 +290,14 @@ def run(json_path=None, plot_path=None, md_path=None, quick=False, arch="cpu", s
         scaling.append({"snow": n, "snow_phase_ms": ph.get("snow", 0.0), "ns_per_flake": per,
                         "reaction_ms": ph.get("reaction", 0.0)})
         rss.append(rss_mb())
-        sim.close()
+        if n == 100_000:
+            peer = sim                               # the peers' scene: kept for them
+        else:
+            sim.close()
         say(f"scaling: {n} flakes: snow phase {ph.get('snow', 0.0):.2f} ms = {per:.1f} ns/flake")
     bytes_per_flake = (rss[-1] - rss[0]) * 2 ** 20 / (counts[-1] - counts[0])
-    # peers at 131k air + 100k snow (16k air in quick mode)
-    sim = Simulation(arch=arch, scene=sized(cells, 100_000))
-    sim.step(warm)
+    # peers at 131k air + 100k snow (16k air in quick mode): the scaling's Simulation of that size
+    sim = peer
     ours = median_ms(lambda: sim.step(1))
     snap = sim.snapshot()
     numpy_ms = median_ms(lambda: reference.paper_step(sim.scene, sim.layout, snap, sim.t), repeats=5)
@@ -303,7 +305,7 @@ def run(json_path=None, plot_path=None, md_path=None, quick=False, arch="cpu", s
              "speedup_vs_numpy": numpy_ms / ours}
     say(f"peers: taichi {ours:.1f} ms, numpy/scipy {numpy_ms:.1f} ms ({numpy_ms / ours:.0f}x)")
     brute = []
-    for c in [(13, 8, 13), (20, 12, 20), (26, 16, 26)]:
+    for c in [(13, 8, 13), (20, 12, 20)] + ([] if quick else [(26, 16, 26)]):
         s2 = Simulation(arch=arch, scene=sized(c, 1000))
         s2.step(warm)
         bf = BruteForce(s2)
@@ -316,7 +318,7 @@ def run(json_path=None, plot_path=None, md_path=None, quick=False, arch="cpu", s
     from ..render.canvas import CanvasRenderer
     render = []
     for n in (100_000, 1_000_000) if not quick else (100_000,):
-        s3 = Simulation(arch=arch, scene=sized(cells, n))
+        s3 = peer if n == 100_000 else Simulation(arch=arch, scene=sized(cells, n))   # the peers' scene: theirs
         s3.step(2)
         cr = CanvasRenderer(s3, 1280, 720)
         cam = Camera.for_scene(s3.scene)
@@ -328,7 +330,8 @@ def run(json_path=None, plot_path=None, md_path=None, quick=False, arch="cpu", s
         frames = itertools.cycle([other, cam])          # a new camera every frame: redrawn
         moving = median_ms(lambda: cr.render(next(frames), RenderOptions()))
         render.append({"snow": n, "canvas_ms": ms, "canvas_moving_camera_ms": moving})
-        s3.close()
+        if s3 is not peer:
+            s3.close()
         say(f"render: canvas 1280x720, {n} flakes: {ms:.1f} ms (camera moving: {moving:.1f} ms)")
     gsizes = (GRID_QUICK if quick else GRID_SIZES) + (GRID_GPU if arch != "cpu" and not quick else [])
     grid = grid_rows(gsizes, arch, warm=min(warm, GRID_WARM_STEPS), say=say)

@@ -29,7 +29,8 @@ def configure(scene, layout, on_cpu):
 
 
 def feature_tags(scene) -> list:
-    return ["grid_air", f"advection_{scene.air.advection}"]
+    return ["grid_air", f"advection_{scene.air.advection}"] + (
+        ["eddy_viscosity"] if scene.air.turbulence == "smagorinsky" else [])
 
 
 def speed_scales(scene, alpha=None) -> dict:

@@ -95,11 +95,16 @@ def test_a_million_flakes_of_real_snowfall_leave_the_wind_at_its_speed():
     sc = speed.grid_sized((32, 16, 32), 1_000_000)
     assert sc.snow.reaction is None
     with Simulation(sc) as sim:
+        start = sim.snapshot()
         sim.step(168)
         _, v = metrics.free_air(sim.snapshot())
         fastest = np.linalg.norm(v, axis=1).max()
         assert 3.5 < fastest < 6.0 and sim.substeps_taken == 168
-    with Simulation(sc.replace(**{"snow.reaction": 0.05})) as sim:
+        # the same Simulation from the start again (alpha_b is a field, not compiled in), the seed's alpha_b
+        sim.restore(start)
+        for f in sim.air.fluid.u:
+            f.fill(0.0)
+        sim.snow.alpha_b[None] = 0.05
         sim.step(48)
         _, v = metrics.free_air(sim.snapshot())
         assert np.linalg.norm(v, axis=1).max() > 10.0

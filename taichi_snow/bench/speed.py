@@ -336,7 +336,8 @@ def run(json_path=None, plot_path=None, md_path=None, quick=False, arch="cpu", s
     gsizes = (GRID_QUICK if quick else GRID_SIZES) + (GRID_GPU if arch != "cpu" and not quick else [])
     grid = grid_rows(gsizes, arch, warm=min(warm, GRID_WARM_STEPS), say=say)
     cover = cover_rows(COVER_SIZES[:1] if quick else COVER_SIZES, arch, say=say)
-    pairs = pair_rows(PAIR_QUICK if quick else PAIR_SIZE, arch, warm=min(warm, GRID_WARM_STEPS), say=say)
+    pairs = pair_rows(PAIR_QUICK if quick else PAIR_SIZE, arch, warm=min(warm, GRID_WARM_STEPS),
+                      repeats=3 if quick else 5, say=say)
     out = {"machine": machine(sim.arch), "arch": sim.arch, "warm_steps": warm, "launch": launch, "sizes": rows, "scaling": scaling,
            "bytes_per_flake_rss": bytes_per_flake, "peers": peers, "brute_force": brute, "render": render,
            "grid_sizes": grid, "grid_machine": f"{machine(sim.arch)}, {load_note()}",

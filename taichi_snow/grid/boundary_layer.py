@@ -33,11 +33,12 @@ from ..limits import CHUNKS
 from ..runtime import fill
 from ..physics import log_law, wall_drag
 
-def wall_sides(solid: np.ndarray, face_shapes, periodic) -> list:
-    """Per component a, an i32 array over its faces: bit 2 b + s set when the face's two cells have
-    solid cells (or, for b = y and s = 0, the ground) next to them on side s (0 low, 1 high) of
-    transverse axis b. Only free faces (both cells fluid) get bits."""
-    out = []
+def wall_sides(solid: np.ndarray, face_shapes, periodic):
+    """(bits, free), per component a an array over its faces: bits (i32), bit 2 b + s set when the
+    face's two cells have solid cells (or, for b = y and s = 0, the ground) next to them on side s
+    (0 low, 1 high) of transverse axis b; free (bool), the faces the fluid moves (not a wall face,
+    both cells fluid), the only ones with bits."""
+    out, frees = [], []
     shape = solid.shape
     for a in range(3):
         fs = face_shapes[a]
@@ -77,7 +78,8 @@ def wall_sides(solid: np.ndarray, face_shapes, periodic) -> list:
                 wall = solid_at(lo_cell + e) & solid_at(hi_cell + e)
                 bits |= np.where(free & wall, np.int32(1 << (2 * b + s)), np.int32(0))
         out.append(bits.reshape(fs))
-    return out
+        frees.append(free.reshape(fs))
+    return out, frees
 
 
 @ti.data_oriented
@@ -95,12 +97,12 @@ class BoundaryLayer:
         self.cd = tuple(wall_drag(0.5 * h, z0) for h in fluid.h)   # across each axis' wall
         shapes = fluid.face_shapes
         self.walls = tuple(runtime.field(ti.i32, s) for s in shapes)
-        bits = wall_sides(solid, shapes, fluid.periodic)
+        bits, frees = wall_sides(solid, shapes, fluid.periodic)
         self.free_count = []
         self.shape_mean = []   # per component: the profile's mean over its free faces, U / speed
         for a in range(3):
             fill(self.walls[a], bits[a])
-            free = self._free(solid, a)
+            free = frees[a]
             y = (np.arange(shapes[a][1]) + (0.0 if a == 1 else 0.5)) * fluid.h[1]
             prof = np.broadcast_to(log_law(y, self.height, self.roughness)[None, :, None], shapes[a])
             self.free_count.append(int(free.sum()))
@@ -109,21 +111,6 @@ class BoundaryLayer:
         self.chunk_len = tuple(-(-max(1, int(np.prod(shapes[a]))) // CHUNKS) for a in range(3))
         self.partial = runtime.field(float, (3, CHUNKS))
         self.mean = runtime.field(float, 3)
-
-    def _free(self, solid, a) -> np.ndarray:
-        fs = self.f.face_shapes[a]
-        idx = np.stack(np.meshgrid(*[np.arange(n) for n in fs], indexing="ij"), -1)
-        lo = idx.copy()
-        lo[..., a] -= 1
-        shape = solid.shape
-        ok = np.ones(fs, bool)
-        if not self.f.periodic[a]:
-            ok = (idx[..., a] > 0) & (idx[..., a] < shape[a])
-        for c in (idx, lo):
-            c = c.copy()
-            c[..., a] %= shape[a]
-            ok &= ~solid[c[..., 0], c[..., 1], c[..., 2]]
-        return ok
 
     def initial_faces(self, speed_direction) -> list:
         """The faces' start: the profile along the direction on every free face (NumPy, per component)."""

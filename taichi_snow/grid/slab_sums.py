@@ -40,10 +40,10 @@ class SlabSums:
         nx: the x-faces (the largest face count along x); hx: the cell's x size."""
         self.rows = ChunkSums(1, owners, targets, chunks, atomic, serial)
         self.pos = pos
-        self.owners = owners
         self.chunks = self.rows.chunks
         self.chunk_len = self.rows.chunk_len
         self.slabbed = self.chunks > 1
+        assert self.chunks <= 31, "a chunk is one bit of an i32 mask"
         self.nx = int(nx)
         self.hx = float(hx)
         self.periodic_x = bool(periodic_x)

@@ -52,6 +52,7 @@ def features(scene, layout, cfg=None) -> list:
                                     ("reaction", cfg.reacts), ("buildings", bool(scene.buildings)),
                                     ("meshes", scene.has_meshes), ("terrain", scene.terrain is not None),
                                     ("movers", bool(scene.movers)), ("walls", scene.domain.sides == "walls"),
+                                    ("open_sides", scene.domain.sides == "open"),
                                     ("collision", cfg.collides)) if on]
     if scene.cover is not None:
         f.append("cover")

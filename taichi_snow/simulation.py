@@ -232,7 +232,8 @@ class Simulation:
         if self.erosion is not None:
             out.update(self.erosion.fields())
         out.update({"snow.pos": self.snow.pos, "snow.vel": self.snow.vel, "snow.id": self.snow.id,
-                    "snow.b": self.snow.b, "snow.alpha_b": self.snow.alpha_b, "snow.respawned": self.snow.respawned})
+                    "snow.b": self.snow.b, "snow.alpha_b": self.snow.alpha_b, "snow.respawned": self.snow.respawned,
+                    "snow.left": self.snow.left})
         return out
 
     def save(self, path):
@@ -324,7 +325,7 @@ class Simulation:
         snap = self.snapshot()
         finite = all(bool(np.all(np.isfinite(v))) for v in snap.values() if v.dtype.kind == "f")
         air = self.air.stats(snap)      # air_max_speed, and the model's own (grid_cells, divergence, ...)
-        ground, collision = (int(x) for x in self.snow.respawned.to_numpy())
+        ground, collision, left = (int(x) for x in self.snow.respawned.to_numpy())
         mean_v = snap["snow_vel"].mean(axis=0) if self.snow.count else np.zeros(3)
         out = {
             "scene": self.scene.name,
@@ -341,6 +342,7 @@ class Simulation:
             "snow_mean_velocity": [float(x) for x in mean_v],
             "snow_respawned_ground": ground,
             "snow_respawned_collision": collision,
+            "snow_left": left,                      # flakes out through an open side (with their snow)
             "air_max_speed": air.pop("air_max_speed"),
             "drag_b": float(self.snow.b[None]),       # the live b (the scene's, unless changed)
             "features": list(self.features),
@@ -354,15 +356,17 @@ class Simulation:
 
     def cover_balance(self) -> dict:
         """The cover's mass balance in quanta (exact integers): `held` on the cover, `carried` by the
-        flakes (and lifted, waiting for one), `delivered`: the laid snow (initial_depth) and the
-        snowfall's (every flake's first load, and the new load of each flake that settled; none
-        with snowfall false). held + carried == delivered."""
+        flakes (and lifted, waiting for one), `left`: what the flakes out through an open side took
+        with them, `delivered`: the laid snow (initial_depth) and the snowfall's (every flake's first
+        load, and the new load of each flake that settled or left; none with snowfall false).
+        held + carried + left == delivered."""
         c = self.cover
-        landed = int(self.snow.respawned.to_numpy()[0])
+        landed, _, out = (int(x) for x in self.snow.respawned.to_numpy())
         carried = self.snow.count * c.fresh if self.erosion is None else self.erosion.carried(self.snow.count)
         laid = c.laid * c.shape[0] * c.shape[1]
-        return {"held": c.quanta_held(), "carried": carried, "delivered": laid + (self.snow.count + landed) * c.fresh,
-                "landed": landed, "laid": laid}
+        left = int(self.snow.left.to_numpy())
+        return {"held": c.quanta_held(), "carried": carried, "left": left,
+                "delivered": laid + (self.snow.count + landed + out) * c.fresh, "landed": landed, "laid": laid}
 
     def _cover_stats(self, snap) -> dict:
         """The cover's depths and its mass balance (cover_balance)."""
@@ -375,7 +379,8 @@ class Simulation:
             "cover_max_depth_m": float(max(top.max(), snap["ground_depth"].max())),
             "cover_volume_m3": float(held * c.budget.quantum),
             "cover_mass_kg": float(held * c.budget.quantum * self.scene.cover.density),
-            "cover_mass_error": float((held + carried - delivered) / max(delivered, 1)),
+            "cover_mass_error": float((held + carried + b["left"] - delivered) / max(delivered, 1)),
+            "cover_left_kg": float(b["left"] * c.budget.quantum * self.scene.cover.density),
             "cover_columns": [int(n) for n in c.shape],
             "snow_deposited": landed,
             "snow_eroded": lifted,                  # flakes lifted off the cover by the wind

@@ -37,6 +37,7 @@ class Snow:
         self.air = air                                  # the air model (air/base.py)
         self.size = tuple(float(s) for s in scene.domain.size)
         self.periodic = tuple(cfg.periodic)
+        self.open = scene.domain.sides == "open"        # a flake out through a side is gone with its snow
         self.seed = int(scene.seed)
         self.sigma = scene_sigma(scene)
         self.cover = cover                              # the snow cover (cover/surface.py), or None
@@ -68,7 +69,8 @@ class Snow:
         # part in the last bit. A product read from a field has one grouping.
         self.rate_dt = runtime.vector(2, float, ())
         self.uniform_drag = runtime.vector(2, float, ())   # (e, frac) of exact_drag at k = b sigma, per substep
-        self.respawned = runtime.field(ti.i32, 2)           # [ground, collision]
+        self.respawned = runtime.field(ti.i32, 3)           # [ground, collision, left through an open side]
+        self.left = runtime.field(ti.i64, ())               # quanta of snow the flakes that left carried
         self.spawn_lo = runtime.vector(3, float, ())
         self.spawn_hi = runtime.vector(3, float, ())
         self.b0 = scene_drag(scene)
@@ -122,13 +124,43 @@ class Snow:
         self.air.deposit(i, s, u - u0 - ti.Vector([0.0, -GRAVITY, 0.0]) * dt)   # (2.13): the drag's impulse
         p = self.air.displace(i, p0, sub, dt)             # the air's unresolved eddies
         p, u = self.move(p, u, dt)                        # (2.12)
-        hit = self.collide(p, s)
-        ground, hit, blown, p, u = self.land(i, sub, p0, p, u, hit)
-        if ground or hit or blown:
-            p, u = self.respawn(i, sub, ground, hit)
+        if ti.static(self.open):
+            if self.outside(p):
+                self.leave(i)
+                p, u = self.respawn(i, sub, True)
+            else:
+                p, u = self.lands(i, sub, p0, p, u, s)
+        else:
+            p, u = self.lands(i, sub, p0, p, u, s)
         self.pos[i] = p
         self.vel[i] = u
         self.check(i, p, u)
+
+    @ti.func
+    def lands(self, i, sub, p0, p, u, s):
+        """Collide and land; a flake that landed, hit or was blown on respawns."""
+        hit = self.collide(p, s)
+        ground, hit, blown, p, u = self.land(i, sub, p0, p, u, hit)
+        if ground or hit:                                 # counted as [ground, collision]
+            ti.atomic_add(self.respawned[1 - ti.cast(ground, ti.i32)], 1)
+        if ground or hit or blown:
+            p, u = self.respawn(i, sub, ground)
+        return p, u
+
+    @ti.func
+    def outside(self, p) -> bool:
+        """Out through an open side (x or z)."""
+        return p[0] < 0.0 or p[0] > self.size[0] or p[2] < 0.0 or p[2] > self.size[2]
+
+    @ti.func
+    def leave(self, i):
+        """A flake out through an open side: counted, its snow with it (the budget's `left`)."""
+        ti.atomic_add(self.respawned[2], 1)
+        if ti.static(self.covers):
+            load = self.cover.fresh
+            if ti.static(self.erodes):
+                load = self.erosion.load_of(self.id[i])
+            ti.atomic_add(self.left[None], ti.cast(load, ti.i64))
 
     @ti.func
     def check(self, i, p, u):
@@ -186,12 +218,12 @@ class Snow:
     @ti.func
     def move(self, p, u, dt):
         """(2.12) r += u dt, then the domain's sides: a periodic axis wraps, a wall stops the flake
-        against it, and the top holds it under the lid."""
+        against it (an open side lets it out: flake() respawns it), and the top holds it under the lid."""
         p = p + u * dt
         for a in ti.static(range(3)):
             if ti.static(self.periodic[a]):
                 p[a] = wrap(p[a], self.size[a])
-            elif ti.static(a != 1):
+            elif ti.static(a != 1 and not self.open):
                 if p[a] < 0.0 or p[a] > self.size[a]:
                     p[a] = ti.min(ti.max(p[a], 0.0), self.size[a])
                     u[a] = 0.0
@@ -240,13 +272,11 @@ class Snow:
         return ground, hit, blown, p, u
 
     @ti.func
-    def respawn(self, i, sub, ground, hit):
-        """A flake that landed or hit starts again in the spawn box at its still-air fall speed
-        (one blown on by the wind too, keeping its snow); counted as [ground, collision]."""
-        if ground or hit:
-            ti.atomic_add(self.respawned[1 - ti.cast(ground, ti.i32)], 1)
+    def respawn(self, i, sub, new):
+        """A flake that landed, hit or left starts again in the spawn box at its still-air fall speed
+        (one blown on by the wind too, keeping its snow: new False)."""
         if ti.static(self.erodes):
-            if ground:                          # a new flake brings new snow; one blown on keeps its own
+            if new:                             # a new flake brings new snow; one blown on keeps its own
                 self.erosion.renew(self.id[i])
         vy0 = 0.0
         if self.b[None] > 0:

@@ -96,7 +96,7 @@ def test_save_load_in_a_fresh_process_continues_bit_for_bit(tmp_path, model):
     assert b["resumed"]["respawned"] == a["straight"]["respawned"]
     assert b["resumed"]["t"] == a["straight"]["t"]
     # respawns (ground and collision) fell on both sides of the save; sorts did (every 16 steps)
-    before, after = np.array(a["at_save"]["respawned"]), np.array(b["resumed"]["respawned"])
+    before, after = np.array(a["at_save"]["respawned"][:2]), np.array(b["resumed"]["respawned"][:2])   # (none left: closed)
     assert np.all(before > 0) and np.all(after > before)
     st = b["resumed"]["stats"]
     assert st["steps"] == 200 and st["dt"] == 0.03

@@ -36,21 +36,25 @@ SECONDS = 60.0                   # H/U simulated; the second half averaged
 RESOLUTIONS = (4, 8)             # cells per H (16: 688k cells, ~30 min here)
 
 
-def scene(n_per_h):
+CHANNEL_LIMIT = 0.28             # Nikuradse: 0.14 of the half-height of the channel that the free-slip lid mirrors (2 H)
+
+
+def scene(n_per_h, turbulence="smagorinsky"):
     from ..scene import Scene
     h = H / n_per_h
     z0 = (WIDTH - H) / 2
     return Scene.from_dict({
         "name": "layer cube", "domain": {"cells": [int(LENGTH * n_per_h), int(HEIGHT * n_per_h), int(WIDTH * n_per_h)],
                                          "spacing": h},
-        "time": {"dt": 0.5 * h / U}, "air": {"model": "grid", "advection": "maccormack"}, "snow": {"count": 0},
+        "time": {"dt": 0.5 * h / U}, "air": {"model": "grid", "advection": "maccormack", "turbulence": turbulence,
+                                             "mixing_limit": CHANNEL_LIMIT * H}, "snow": {"count": 0},
         "wind": [{"type": "boundary_layer", "speed": U, "height": H, "roughness": ROUGHNESS}],
         "buildings": [{"box": {"min": [FRONT, 0, z0], "max": [FRONT + H, H, z0 + H]}}]})
 
 
-def run_one(n_per_h, seconds=SECONDS, say=print):
+def run_one(n_per_h, seconds=SECONDS, say=print, turbulence="smagorinsky"):
     from ..simulation import Simulation
-    sc = scene(n_per_h)
+    sc = scene(n_per_h, turbulence)
     h = H / n_per_h
     t0 = time.perf_counter()
     with Simulation(sc) as sim:
@@ -72,10 +76,10 @@ def run_one(n_per_h, seconds=SECONDS, say=print):
     x_r = reattachment(floor, i_lee, h)
     x_f = crossing(floor[:i_front][::-1], h)
     x_f = x_f + 0.5 * h / H if x_f > 0 else 0.0
-    out = {"n_per_h": n_per_h, "cells": [int(c) for c in sc.domain.cells], "seconds": seconds,
+    out = {"n_per_h": n_per_h, "turbulence": turbulence, "cells": [int(c) for c in sc.domain.cells], "seconds": seconds,
            "wall_s": time.perf_counter() - t0, "X_R": x_r, "x_F": x_f, "reverse_in_front": bool(floor[i_front - 1] < 0),
            "floor_u": floor.tolist(), "approach_profile": profile.tolist(), "h": h}
-    say(f"layer cube {n_per_h}/H: X_R {x_r:.2f} H, x_F {x_f:.2f} H ({out['wall_s']:.0f} s)")
+    say(f"layer cube {n_per_h}/H, {turbulence}: X_R {x_r:.2f} H, x_F {x_f:.2f} H ({out['wall_s']:.0f} s)")
     return out
 
 
@@ -83,10 +87,10 @@ def markdown(out) -> str:
     lines = [f"The surface-mounted cube in the boundary-layer wind ({out['machine']}; "
              "`python -m taichi_snow.bench.layer_cube`): periodic, the wall function and Smagorinsky's eddies on, "
              f"MacCormack, {out['rows'][0]['seconds']:.0f} H/U, the second half averaged.", "",
-             "| cells per H | cells | X_R / H | published | x_F / H (horseshoe) | published | reverse flow in front | wall s |",
-             "|---|---|---|---|---|---|---|---|"]
+             "| cells per H | eddies | cells | X_R / H | published | x_F / H (horseshoe) | published | reverse flow in front | wall s |",
+             "|---|---|---|---|---|---|---|---|---|"]
     for r in out["rows"]:
-        lines.append(f"| {r['n_per_h']} | {' x '.join(map(str, r['cells']))} | {r['X_R']:.2f} | {PUBLISHED['X_R']} | "
+        lines.append(f"| {r['n_per_h']} | {r.get('turbulence', 'smagorinsky')} | {' x '.join(map(str, r['cells']))} | {r['X_R']:.2f} | {PUBLISHED['X_R']} | "
                      f"{r['x_F']:.2f} | {PUBLISHED['x_F']} | {'yes' if r['reverse_in_front'] else 'no'} | {r['wall_s']:.0f} |")
     lines += ["", f"Published: {CITATION}."]
     return "\n".join(lines) + "\n"
@@ -96,12 +100,15 @@ def main(argv=None):
     p = argparse.ArgumentParser(prog="python -m taichi_snow.bench.layer_cube", description=__doc__.split("\n")[0])
     p.add_argument("--n", type=int, action="append", help="cells per H (repeatable; default 4 and 8)")
     p.add_argument("--seconds", type=float, default=SECONDS)
+    p.add_argument("--turbulence", action="append", choices=("smagorinsky", "mixing_length"),
+                   help="the eddies (repeatable; default both)")
     p.add_argument("--json", default="docs/results/layer_cube.json")
     p.add_argument("--md", default="docs/results/layer_cube.md")
     a = p.parse_args(argv)
     from .. import runtime
     runtime.ensure("cpu")
-    out = {"machine": machine(), "rows": [run_one(n, a.seconds) for n in (a.n or RESOLUTIONS)],
+    out = {"machine": machine(), "rows": [run_one(n, a.seconds, turbulence=t) for n in (a.n or RESOLUTIONS)
+                                          for t in (a.turbulence or ("smagorinsky", "mixing_length"))],
            "published": PUBLISHED, "citation": CITATION}
     with open(a.json, "w") as f:
         json.dump(out, f, indent=1)

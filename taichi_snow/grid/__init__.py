@@ -30,7 +30,8 @@ def configure(scene, layout, on_cpu):
 
 def feature_tags(scene) -> list:
     return ["grid_air", f"advection_{scene.air.advection}"] + (
-        ["eddy_viscosity"] if scene.air.turbulence == "smagorinsky" else [])
+        ["eddy_viscosity"] if scene.air.turbulence != "none" else []) + (
+        ["mixing_length"] if scene.air.turbulence == "mixing_length" else [])
 
 
 def speed_scales(scene, alpha=None) -> dict:
@@ -88,13 +89,16 @@ def summary(scene, counts) -> str:
             f"pressure to max |div u| <= {a.tolerance:g} 1/s in at most {a.max_iterations} iterations")
     if a.turbulence == "smagorinsky":
         line += f", Smagorinsky's eddy viscosity (C_s {a.smagorinsky:g})"
+    elif a.turbulence == "mixing_length":
+        line += (f", the eddy viscosity of the larger of Smagorinsky's length (C_s {a.smagorinsky:g}) and the "
+                 f"wall's mixing length (limit {a.mixing_limit:g} m)")
     layer = [w for w in scene.wind if w.type == "boundary_layer"]
     if layer:
         from ..physics import friction_velocity
         w = layer[0]
         line += (f"\n  boundary layer: {w.speed:g} m/s at {w.height:g} m over roughness {w.roughness:g} m "
                  f"(u* {friction_velocity(w.speed, w.height, w.roughness):.3g} m/s): rough walls, its flow rate "
-                 "held by a body force")
+                 "held by a body force" if scene.domain.sides == "periodic" else "in through the open sides it blows into, out through the others")
     flat = [axis for axis, n in zip("xyz", shape) if n == 1]
     if flat:
         line += (f"\n  one cell along {', '.join(flat)}: air.cell is about as coarse as the domain there, so the "

@@ -1,7 +1,18 @@
 """The boundary-layer wind on the grid: its flow rate held by a body force, and rough walls.
 
 A `boundary_layer` wind (wind.py) blows the log law U(y) = speed ln((y + z0)/z0) / ln((height +
-z0)/z0) along its direction. On the grid with periodic sides:
+z0)/z0) along its direction. On the grid with open sides (`domain.sides: open`):
+
+- `sides` (after the wall stress and the eddies, before the projection): each side face of a fluid
+  cell is an inflow where the wind's direction enters through it (the profile's normal component
+  imposed), an outflow where it leaves (zero normal gradient: the next face inside, never inward),
+  and a symmetry plane (0) where the wind runs along it. The outflow faces then share the
+  difference between the inflow's and the outflow's flux (a uniform outward velocity over their
+  area), so the projection's Neumann problem is compatible and the domain holds its mass. The faces
+  are visited by one thread in a fixed order (a few thousand: serial beats a launch). The lid stays
+  a free-slip symmetry plane, so it carries the speed the inflow brings at the top.
+
+With periodic sides:
 
 - the faces start at the profile (no spin-up from rest);
 - `hold` (after the wall stress and the eddies, before the projection): a body force, uniform
@@ -107,7 +118,8 @@ class BoundaryLayer:
             prof = np.broadcast_to(log_law(y, self.height, self.roughness)[None, :, None], shapes[a])
             self.free_count.append(int(free.sum()))
             self.shape_mean.append(float(prof[free].mean()) if free.any() else 0.0)
-        self.held = tuple(a for a in (0, 2) if self.free_count[a] > 0)
+        self.open = fluid.open_sides
+        self.held = () if self.open else tuple(a for a in (0, 2) if self.free_count[a] > 0)
         self.chunk_len = tuple(-(-max(1, int(np.prod(shapes[a]))) // CHUNKS) for a in range(3))
         self.partial = runtime.field(float, (3, CHUNKS))
         self.mean = runtime.field(float, 3)
@@ -160,6 +172,61 @@ class BoundaryLayer:
                     f.u[a][I] = f.u[a][I] + self.mean[a]
 
     @ti.func
+    def side_face(self, a: ti.template(), end: ti.template(), j, k):
+        """Side face (a, end) at (y index j, index k along the other horizontal axis): the face's
+        index, its fluid cell's index and whether that cell is fluid."""
+        c = ti.static(2 - a)
+        I = ti.Vector([0, 0, 0])
+        I[1], I[c] = j, k
+        I[a] = end * ti.static(self.f.shape[a])
+        cell = I
+        cell[a] = end * ti.static(self.f.shape[a] - 1)
+        return I, self.f.cell_fluid(cell)
+
+    @ti.func
+    def sides(self, t, dt, sub, step):
+        """The open sides' inflow, outflow and symmetry faces, the outflow's flux balanced to the inflow's."""
+        f = self.f
+        g = self.wind.source(self.w, t)
+        eps = 1e-6 * g.norm()
+        for _ in range(1):                     # one thread: the sums in a fixed order
+            q_in, q_out, a_out = 0.0, 0.0, 0.0
+            for a in ti.static((0, 2)):
+                c = ti.static(2 - a)
+                area = ti.static(f.h[1] * f.h[c])
+                for end in ti.static((0, 1)):
+                    s = ti.static(2 * end - 1)           # the outward normal's sign
+                    inward = -s * g[a]
+                    for j, k in ti.ndrange(f.shape[1], f.shape[c]):
+                        I, fluid = self.side_face(a, end, j, k)
+                        v = 0.0
+                        if fluid:
+                            if inward > eps:            # inflow: the profile
+                                v = g[a] * self.wind.profile(self.w, (j + 0.5) * ti.static(f.h[1]))
+                                q_in += -s * v * area
+                            elif inward < -eps:         # outflow: the next face in, never inward
+                                J = I
+                                J[a] = 1 + end * ti.static(f.shape[a] - 2)
+                                o = 0.0
+                                if f.face_free(a, J):
+                                    o = ti.max(s * f.u[a][J], 0.0)
+                                v = s * o
+                                q_out += o * area
+                                a_out += area
+                        f.u[a][I] = v
+            if a_out > 0.0:
+                d = (q_in - q_out) / a_out
+                for a in ti.static((0, 2)):
+                    c = ti.static(2 - a)
+                    for end in ti.static((0, 1)):
+                        s = ti.static(2 * end - 1)
+                        if s * g[a] > eps:
+                            for j, k in ti.ndrange(f.shape[1], f.shape[c]):
+                                I, fluid = self.side_face(a, end, j, k)
+                                if fluid:
+                                    f.u[a][I] = f.u[a][I] + s * d
+
+    @ti.func
     def rough(self, t, dt, sub, step):
         """The wall function on the faces next to the ground and the solids (implicit)."""
         f = self.f
@@ -180,8 +247,14 @@ class BoundaryLayer:
                     f.u[a][I] = f.u[a][I] / (1.0 + dt * rate)
 
     def phases(self, Phase) -> list:
-        """The wall stress, then the hold (so the substep ends at the profile's flow rate)."""
-        return [Phase("rough walls", "air", self.rough,
-                      "u_a /= 1 + dt C_d |U_t| / h: the log law's wall stress at the first cell"),
-                Phase("layer hold", "air", self.hold,
-                      "u_a += target_a - mean_a on free faces (the log law's flow rate, a uniform body force)")]
+        """The wall stress, then the hold (so the substep ends at the profile's flow rate), or on open
+        sides the inflow and the balanced outflow."""
+        out = [Phase("rough walls", "air", self.rough,
+                     "u_a /= 1 + dt C_d |U_t| / h: the log law's wall stress at the first cell")]
+        if self.open:
+            out.append(Phase("open sides", "air", self.sides,
+                             "inflow faces at the profile, outflow faces at the next face in, their flux balanced"))
+        elif self.held:
+            out.append(Phase("layer hold", "air", self.hold,
+                             "u_a += target_a - mean_a on free faces (the log law's flow rate, a uniform body force)"))
+        return out

@@ -4,7 +4,8 @@
     kernel: fluid.advect(t, dt, sub, step); fluid.diffuse(...); fluid.enforce(...)   (ti.funcs)
     host:   fluid.project(dt)   (or fluid.step(dt): all four)
 
-Boundary values (enforce): a wall face has normal velocity 0; a face between a fluid and a solid
+Boundary values (enforce): a wall face has normal velocity 0 (on open sides, `open_sides`, the x and z
+wall faces are left to the boundary layer's inflow and outflow, grid/boundary_layer.py); a face between a fluid and a solid
 cell has the solid's normal velocity (0 for buildings, the mover's for moving solids); a face
 inside a solid is a ghost for sampling: the mean over its free transverse neighbours u_n of u_n
 (free slip) or 2 u_solid - u_n (no-slip, so the interpolated tangential velocity reaches the
@@ -36,8 +37,10 @@ def grid_shape(scene) -> tuple:
 class Fluid(Mac):
     def __init__(self, shape, size, periodic, *, viscosity=0.0, advection="semi-lagrangian",
                  tolerance=1e-3, max_iterations=200, slip="free", moving_solids=False, solids=True,
-                 walls="free", preconditioner="mg"):
+                 walls="free", preconditioner="mg", open_sides=False):
         super().__init__(shape, size, periodic, walls)
+        # the x and z wall faces keep the values a phase gives them (inflow, outflow)
+        self.open_sides = bool(open_sides) and not (self.periodic[0] or self.periodic[2])
         if slip not in SLIPS:
             raise ValueError(f"slip must be one of {SLIPS}, not {slip!r}")
         if viscosity < 0:
@@ -154,7 +157,8 @@ class Fluid(Mac):
             ti.loop_config(serialize=self.serial_faces)
             for I in ti.grouped(ti.ndrange(*self.face_shapes[a])):
                 if self.is_wall_face(a, I):
-                    self.u[a][I] = 0.0
+                    if ti.static(not self.open_sides or a == 1):
+                        self.u[a][I] = 0.0
                 elif ti.static(self.solids):
                     lo = self.lo_cell(a, I)
                     s_lo, s_hi = not self.cell_fluid(lo), not self.cell_fluid(I)

@@ -32,7 +32,7 @@ from ..step import Phase
 from .boundary_layer import BoundaryLayer
 from .coupling import Coupling
 from .fluid import Fluid, grid_shape
-from .turbulence import Eddies
+from .turbulence import Eddies, mixing_length, wall_distance
 
 GRID_CFL = 1.0         # the largest displacement in a substep, in cells (air or mover)
 # A sort cell whose snow outweighs its air this many times over asks for a sort every step: the exact
@@ -92,7 +92,8 @@ class GridAir(AirModel):
                            advection=air.advection, tolerance=float(air.tolerance),
                            max_iterations=int(air.max_iterations), slip=air.slip,
                            moving_solids=self.n_movers > 0,
-                           solids=bool(self.boxes) or self.n_movers > 0 or solids is not None)
+                           solids=bool(self.boxes) or self.n_movers > 0 or solids is not None,
+                           open_sides=scene.domain.sides == "open")
         self.h = tuple(float(x) for x in self.fluid.h)
         self.sort_cell = min(self.h)               # the flakes are sorted by the grid's cells
         self.near_height = 0.5 * self.h[1]         # the lowest fluid cells' centres over flat ground
@@ -102,10 +103,10 @@ class GridAir(AirModel):
         self.collides = cfg.collides
         self.serial_cells = runtime.serial(int(np.prod(self.shape)), CELL_NS)
         self.serial_faces = runtime.serial(3 * int(np.prod(self.shape)), CELL_NS)
-        self.disperses = scene.snow.count > 0 and float(air.smagorinsky) > 0   # the snow's subgrid random walk
-        self.turbulent = air.turbulence == "smagorinsky"                       # the eddy viscosity in the air
-        self.eddies = (Eddies(self.fluid, self.serial_cells, float(air.smagorinsky), momentum=self.turbulent)
-                       if self.disperses or self.turbulent else None)
+        self.turbulent = air.turbulence != "none"                               # the eddy viscosity in the air
+        # the snow's subgrid random walk
+        self.disperses = scene.snow.count > 0 and (float(air.smagorinsky) > 0 or self.turbulent)
+        self.mixing_limit = float(air.mixing_limit) if air.turbulence == "mixing_length" else None
         cd = float(scene.snow.collision_distance)
         self.cd = cd
         fixed = building_cells(self.boxes, self.shape, self.h)
@@ -131,9 +132,17 @@ class GridAir(AirModel):
             solid, solid_vel = self._mover_cells(solid, solid_vel, centres, vels)
         fill(self.fluid.solid, solid)
         fill(self.fluid.solid_vel, solid_vel)
+        walls = (solid == BUILDING) | (solid == GROUND)       # the static solids (the movers' cells come and go)
+        self.eddies = None
+        if self.disperses or self.turbulent:
+            length = None
+            if self.mixing_limit is not None:
+                length = mixing_length(wall_distance(walls, self.h, self.periodic), self.mixing_limit)
+            self.eddies = Eddies(self.fluid, self.serial_cells, float(air.smagorinsky), momentum=self.turbulent,
+                                 length=length)
         # a boundary_layer wind: its flow rate held, rough walls, and the faces start at its profile
         layer = [k for k, w in enumerate(scene.wind) if w.type == "boundary_layer"]
-        self.layer = (BoundaryLayer(self.fluid, wind, layer[0], (solid == BUILDING) | (solid == GROUND),
+        self.layer = (BoundaryLayer(self.fluid, wind, layer[0], walls,
                                     self.serial_faces)
                       if layer else None)
         if self.layer is not None:

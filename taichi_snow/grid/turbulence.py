@@ -26,13 +26,44 @@ stress (grid/boundary_layer.py), and at a rough wall in air (y+ = y u*/nu ~ 1e4 
 so van Driest's damping, 1 - exp(-y+/26), is 1 there) the mixing length C_s Delta is not cut by the
 wall distance either (kappa y > C_s Delta from half a cell up for C_s < 0.8). nu_t is capped at
 the explicit step's stability limit, NU_SAFETY / (dt sum_b 2 / h_b^2).
+
+`air.turbulence: mixing_length` takes nu_t = l^2 |S| with l = max(C_s Delta, l_m), l_m Blackadar's
+(1962) mixing length kappa d / (1 + kappa d / lambda) at the distance d from the cell's centre to the
+nearest wall (the ground, a building, the terrain; `wall_distance`), lambda = `air.mixing_limit`. In
+a steady layer that the grid does not resolve (a few cells across it, nothing resolved carrying its
+stress) nu_t must be kappa u* y for the log law to hold, which l_m gives (l_m^2 |dU/dy| = kappa u* y
+near the wall) and C_s Delta, a fraction of a cell, does not: measured on an empty open fetch of 2 m
+cells, Smagorinsky's first cell ran 43 % under the log law (docs/validation.md).
 """
 import math
 
+import numpy as np
 import taichi as ti
+from scipy.ndimage import distance_transform_edt
 
 from .. import runtime
+from ..physics import KAPPA
 from .mac import wrap_index
+
+
+def wall_distance(solid: np.ndarray, h, periodic) -> np.ndarray:
+    """The distance (m) from each cell's centre to the nearest wall: a solid cell's face, or the
+    ground under the lowest cells (the lid and the domain's sides are not walls); across a periodic
+    seam as well. Cells of h (hx, hy, hz)."""
+    s = np.pad(np.asarray(solid, bool), ((0, 0), (1, 0), (0, 0)), constant_values=True)   # the ground
+    reps = tuple(3 if (periodic[a] and a != 1) else 1 for a in range(3))
+    tiled = np.tile(s, reps)
+    d = distance_transform_edt(~tiled, sampling=h)
+    n = s.shape
+    d = d[tuple(slice(n[a], 2 * n[a]) if reps[a] == 3 else slice(None) for a in range(3))][:, 1:, :]
+    # centre to centre less half a cell: to the face between (exact across an axis; a corner's is close)
+    return np.maximum(d - 0.5 * min(h), 0.5 * min(h))
+
+
+def mixing_length(d, limit: float) -> np.ndarray:
+    """Blackadar's mixing length kappa d / (1 + kappa d / limit), m."""
+    kd = KAPPA * np.asarray(d, float)
+    return kd / (1.0 + kd / float(limit))
 
 SMAGORINSKY = 0.17       # C_s, Lilly's value for isotropic turbulence
 SCHMIDT = 1.0            # Sc_t: the snow mixes like momentum
@@ -43,8 +74,9 @@ UNIT_VARIANCE = math.sqrt(3.0)   # 2 U - 1 for U uniform on [0, 1) has variance 
 @ti.data_oriented
 class Eddies:
     def __init__(self, fluid, serial: bool, c_s: float = SMAGORINSKY, schmidt: float = SCHMIDT,
-                 momentum: bool = False):
-        """momentum: the eddy viscosity acts on the air (the `viscous` phase), not only on the snow."""
+                 momentum: bool = False, length=None):
+        """momentum: the eddy viscosity acts on the air (the `viscous` phase), not only on the snow;
+        length: per cell, the wall's mixing length l_m (m), so nu_t = max(C_s Delta, l_m)^2 |S|, or None."""
         self.f = fluid
         self.shape = fluid.shape
         self.h = tuple(float(x) for x in fluid.h)
@@ -54,6 +86,10 @@ class Eddies:
         self.momentum = bool(momentum)
         self.serial = serial
         self.nu = runtime.field(float, self.shape)        # cell-centred eddy viscosity, m^2/s
+        self.mixing = length is not None
+        if self.mixing:                                   # l^2 per cell
+            self.l2 = runtime.field(float, self.shape)
+            runtime.fill(self.l2, np.maximum(self.coef, np.asarray(length, float) ** 2))
         if self.momentum:            # the advection adds the eddies' stress (grid/advect.py)
             fluid.adv.eddies, fluid.adv.eddying = self, True
             self.stiffness = sum(2.0 / h ** 2 for h in self.h)   # the explicit limit: dt nu_t stiffness <= 1
@@ -100,7 +136,11 @@ class Eddies:
                             if span > 0:
                                 G[a, b] = (self.centre(a, hi) - self.centre(a, lo)) / (span * self.h[b])
                 S = 0.5 * (G + G.transpose())
-                k = self.coef * ti.sqrt(2.0 * (S * S).sum())
+                k = ti.sqrt(2.0 * (S * S).sum())
+                if ti.static(self.mixing):
+                    k *= self.l2[I]
+                else:
+                    k *= self.coef
             self.nu[I] = k
 
     @ti.func

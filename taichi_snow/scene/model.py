@@ -120,6 +120,7 @@ class AirCfg(_Cfg):
     slip: str = D("air.slip")
     turbulence: str | None = D("air.turbulence")      # None: derived (Scene._derive)
     smagorinsky: float | None = D("air.smagorinsky")  # None: derived
+    mixing_limit: float = D("air.mixing_limit")
     tolerance: float = D("air.tolerance")
     max_iterations: int = D("air.max_iterations")
 
@@ -284,7 +285,7 @@ class Scene(_Cfg):
             a.turbulence = "smagorinsky" if layer and a.model == "grid" else "none"
             self._derived.add("air.turbulence")
         if a.smagorinsky is None:
-            a.smagorinsky = WALL_SMAGORINSKY if a.turbulence == "smagorinsky" else 0.0
+            a.smagorinsky = WALL_SMAGORINSKY if a.turbulence != "none" else 0.0
             self._derived.add("air.smagorinsky")
 
     @classmethod

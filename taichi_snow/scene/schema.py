@@ -12,12 +12,15 @@ from .. import limits, snowfall
 from ..air import MODELS as _air_registry
 
 INTEGRATORS = ("paper", "stable")
-SIDES = ("periodic", "walls")
+SIDES = ("periodic", "walls", "open")
 LAYERS = ("bottom", "top")
 AIR_MODELS = _air_registry.keys()   # the registered air models (air/__init__.py), live: a registered one is valid
 ADVECTIONS = ("semi-lagrangian", "maccormack")
 SLIPS = ("free", "no-slip")
-TURBULENCE = ("none", "smagorinsky")
+TURBULENCE = ("none", "smagorinsky", "mixing_length")
+# Blackadar's (1962) asymptotic mixing length for a neutral atmospheric layer, 0.00027 G / f: about
+# 40 m for a geostrophic wind G of 15 m/s at mid-latitudes (f = 1e-4 1/s)
+MIXING_LIMIT = 40.0
 # C_s of the eddy viscosity in the momentum (the default with turbulence: smagorinsky): Lilly's 0.17
 # (isotropic turbulence) is too dissipative in sheared flow near walls; 0.1 is Deardorff's (1970)
 # channel value, and 0.10-0.12 what the AIJ guidelines and Tominaga et al. (2008) use round buildings
@@ -92,7 +95,11 @@ SECTIONS = {
         Key("cells", "cells", (13, 8, 13), "Lattice cells along x, y, z."),
         Key("spacing", "number", 4.0, "Air lattice spacing. The domain is `[0, cells * spacing]`.", unit="m", gt=0),
         Key("sides", "choice", "periodic", "`periodic`: what leaves through a side face comes back through the "
-            "opposite one (x and z). `walls`: the four side faces are sealed with fixed particles.",
+            "opposite one (x and z). `walls`: the four side faces are sealed with fixed particles (on the grid, "
+            "free-slip walls). `open` (grid air, with a `boundary_layer` wind): the wind enters through the "
+            "side faces it blows into (the profile imposed), leaves through the others (zero normal gradient, "
+            "the outflow balanced to the inflow) and runs along the rest (symmetry planes); a flake that "
+            "leaves is gone with its snow (the mass balance's `left`) and falls again as new snowfall.",
             options=SIDES),
         Key("fixed_layers", "layers", LAYERS, "Lattice layers made of fixed (never moving) air particles: the "
             "ground and/or the lid. May be empty `[]`; each name at most once."),
@@ -132,9 +139,13 @@ SECTIONS = {
             "mover faces: `free` (the air slides along them) or `no-slip` (it takes the solid's velocity). The "
             "domain's walls, ground and lid are always free-slip.", options=SLIPS),
         Key("turbulence", "choice", None, "Used only by `model: grid`. The eddies smaller than a cell in the "
-            "air's momentum: `none`, or `smagorinsky`: the eddy viscosity `nu_t = (C_s * Delta)^2 * |S|` "
-            "(`Delta` the cell's size, `|S|` the resolved strain rate), with no flux through the walls (the "
-            "boundary-layer wind's wall function gives their stress). See \"The boundary-layer wind\".",
+            "air's momentum: `none`; `smagorinsky`: the eddy viscosity `nu_t = (C_s * Delta)^2 * |S|` "
+            "(`Delta` the cell's size, `|S|` the resolved strain rate); or `mixing_length`: "
+            "`nu_t = l^2 * |S|` with `l` the larger of `C_s * Delta` and Blackadar's mixing length "
+            "`kappa d / (1 + kappa d / mixing_limit)`, `d` the distance to the nearest wall (the ground, a "
+            "roof, a building's side, the terrain), so a layer the grid cannot resolve keeps its log law. "
+            "No flux through the walls (the boundary-layer wind's wall function gives their stress). See "
+            "\"The boundary-layer wind\".",
             options=TURBULENCE, shown="`smagorinsky` under a `boundary_layer` wind, else `none`"),
         Key("smagorinsky", "number", None, "Used only by `model: grid`. The Smagorinsky constant C_s: of the "
             "eddy viscosity (`turbulence: smagorinsky`) and of the snow's dispersion by the eddies smaller "
@@ -143,6 +154,9 @@ SECTIONS = {
             "`0.1` Deardorff's for sheared flow near walls. `0` switches the walk off (compiled out); it must "
             "be > 0 with `turbulence: smagorinsky`. See \"Air on a grid\".", ge=0,
             shown="`0.1` with `turbulence: smagorinsky`, else `0`"),
+        Key("mixing_limit", "number", MIXING_LIMIT, "Used only by `turbulence: mixing_length`. Blackadar's "
+            "asymptotic mixing length, the largest eddy far from the walls: `0.00027 G / f` in the atmosphere "
+            "(about 40 m); for a channel of half-height `delta`, about `0.14 delta` (Nikuradse).", unit="m", gt=0),
         Key("tolerance", "number", 1e-3, "Used only by `model: grid`. The pressure solve stops when the "
             "largest `|div u|` of any fluid cell is at most this.", unit="1/s", gt=0),
         Key("max_iterations", "integer", 200, "Used only by `model: grid`. The pressure solve's iteration cap "

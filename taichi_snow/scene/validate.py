@@ -254,19 +254,26 @@ def _boundary_layer(ctx, key, raw, w):
 
 def _boundary_layer_air(ctx, out):
     """The eddies' C_s > 0 where they are on (Scene._derive gives the defaults), and what a
-    boundary_layer wind asks of the grid air: periodic sides (the flow rate is held by a body force;
-    open sides are not built yet) and free-slip solids (the walls are rough instead)."""
+    boundary_layer wind asks of the grid air: periodic sides (the flow rate is held by a body force)
+    or open ones (inflow and outflow), and free-slip solids (the walls are rough instead); open
+    sides only on the grid and under a boundary_layer wind."""
     layer = [i for i, w in enumerate(out["wind"]) if w["type"] == "boundary_layer"]
     air = out["air"]
     eddies = air["turbulence"] == "smagorinsky" or (air["turbulence"] is None and layer and air["model"] == "grid")
     if eddies and air["smagorinsky"] == 0:
         ctx.fail("air.smagorinsky", "the eddy viscosity (turbulence: smagorinsky) needs C_s > 0; "
                  "give turbulence: none for none")
+    sides = (out.get("domain") or {}).get("sides")
+    if sides == "open" and air["model"] != "grid":
+        ctx.fail("domain.sides", f"open sides are built on the grid air (air.model: grid), not on "
+                 f"air.model: {air['model']}; give periodic or walls")
+    if sides == "open" and not layer:
+        ctx.fail("domain.sides", "open sides need a boundary_layer wind: its profile is what flows in")
     if not layer or air["model"] != "grid":
         return
-    if (out.get("domain") or {}).get("sides") == "walls":
+    if sides == "walls":
         ctx.fail("domain.sides", f"wind[{layer[0]}] is a boundary_layer wind: on the grid it needs periodic "
-                 "sides, where a body force holds its flow rate (walls would stop the flow)")
+                 "sides (a body force holds its flow rate) or open ones (it flows in and out); walls would stop it")
     if air.get("slip") == "no-slip":
         ctx.fail("air.slip", f"wind[{layer[0]}] is a boundary_layer wind: its walls are rough (the log law's "
                  "stress at the first cell), not no-slip; leave 'slip' free")

@@ -42,7 +42,7 @@ def test_the_log_law():
     ({"type": "global", "velocity": [1, 0, 0], "roughness": 0.1}, {}, {}, "wind[0].roughness"),
     (LAYER, {"model": "grid"}, {"sides": "walls"}, "domain.sides"),
     (LAYER, {"model": "grid", "slip": "no-slip"}, {}, "air.slip"),
-    (LAYER, {"model": "grid", "smagorinsky": 0}, {}, "air.smagorinsky"),
+    (LAYER, {"model": "grid", "turbulence": "smagorinsky", "smagorinsky": 0}, {}, "air.smagorinsky"),
     ({"type": "global", "velocity": [1, 0, 0]}, {"model": "grid", "turbulence": "smagorinsky", "smagorinsky": 0},
      {}, "air.smagorinsky"),
 ])
@@ -60,12 +60,12 @@ def test_two_boundary_layers_are_refused():
 
 def test_the_eddies_default_on_under_a_boundary_layer_on_the_grid_only():
     sc = grid_layer()
-    assert sc.air.turbulence == "smagorinsky" and sc.air.smagorinsky == WALL_SMAGORINSKY
+    assert sc.air.turbulence == "mixing_length" and sc.air.smagorinsky == WALL_SMAGORINSKY
     assert "turbulence" not in sc.to_dict()["air"]                 # derived, so not written
     particles = sc.replace(**{"air.model": "particles"})
     assert particles.air.turbulence == "none" and particles.air.smagorinsky == 0.0
     back = particles.replace(**{"air.model": "grid"})
-    assert back.air.turbulence == "smagorinsky"
+    assert back.air.turbulence == "mixing_length"
     assert Scene.from_dict(sc.to_dict()).air == sc.air
     calm = Scene.from_dict({"name": "calm", "air": {"model": "grid"}})
     assert calm.air.turbulence == "none" and calm.air.smagorinsky == 0.0
@@ -85,7 +85,9 @@ def test_the_grid_starts_at_the_profile_and_holds_its_flow_rate():
         sim.step(48)
         u = [f.to_numpy().astype(np.float64) for f in sim.air.fluid.u]
         first = u[0][:, 0, :].mean()
-        assert first < 0.99 * start[0][:, 0, :].mean()           # the ground slowed the lowest cells
+        # the mixing length's eddies carry the wall's stress down: the lowest cells keep the log law
+        # (Smagorinsky's alone let them slow by 6 % in 10 s, measured)
+        assert first == pytest.approx(start[0][:, 0, :].mean(), rel=0.02)
         for a in (0, 2):                                          # ... and the flow rate is the profile's
             assert u[a].mean() == pytest.approx(target[a], rel=1e-5)
 

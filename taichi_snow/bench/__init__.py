@@ -7,5 +7,6 @@
   timing.py: median timing helpers;
 - solvers.py: the pressure solvers side by side;
 - validation.py: the grid air against published results (cavity, cube);
-  layer_cube.py: the cube in the boundary-layer wind, through a scene.
+  layer_cube.py: the cube in the boundary-layer wind, through a scene; fetch.py: an empty open fetch
+  against the log law.
 """

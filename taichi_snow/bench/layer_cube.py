@@ -4,8 +4,8 @@ product's own grid air (a scene through Simulation), against Martinuzzi & Tropea
 The scene: a cube of H = 1 m on the floor of a periodic domain 14 H long, 2 H high (as the experiment's
 channel) and 6 H wide, its windward face 3 H from the start; a `boundary_layer` wind of 1 m/s at H over
 roughness 1e-4 H, so the grid holds the flow rate by a body force, the floor and the cube's faces are
-rough walls and Smagorinsky's eddy viscosity is on (C_s 0.1, the defaults); MacCormack advection; no
-snow. The approach flow is the layer the periodic domain develops (no fringe: relaxing the air to a
+rough walls and the eddy viscosity is on: the default mixing length (Blackadar's, limited to
+CHANNEL_LIMIT H) or Smagorinsky's (C_s 0.1) beside it; MacCormack advection; no snow. The approach flow is the layer the periodic domain develops (no fringe: relaxing the air to a
 uniform inflow in front of the cube, as grid/validation's cube does, left a boundary layer too thin
 for a horseshoe vortex; measured at 8 cells per H: X_R 3.50 H and reverse flow in front over one
 cell only).
@@ -39,7 +39,7 @@ RESOLUTIONS = (4, 8)             # cells per H (16: 688k cells, ~30 min here)
 CHANNEL_LIMIT = 0.28             # Nikuradse: 0.14 of the half-height of the channel that the free-slip lid mirrors (2 H)
 
 
-def scene(n_per_h, turbulence="smagorinsky"):
+def scene(n_per_h, turbulence="mixing_length"):
     from ..scene import Scene
     h = H / n_per_h
     z0 = (WIDTH - H) / 2
@@ -52,7 +52,7 @@ def scene(n_per_h, turbulence="smagorinsky"):
         "buildings": [{"box": {"min": [FRONT, 0, z0], "max": [FRONT + H, H, z0 + H]}}]})
 
 
-def run_one(n_per_h, seconds=SECONDS, say=print, turbulence="smagorinsky"):
+def run_one(n_per_h, seconds=SECONDS, say=print, turbulence="mixing_length"):
     from ..simulation import Simulation
     sc = scene(n_per_h, turbulence)
     h = H / n_per_h
@@ -85,7 +85,7 @@ def run_one(n_per_h, seconds=SECONDS, say=print, turbulence="smagorinsky"):
 
 def markdown(out) -> str:
     lines = [f"The surface-mounted cube in the boundary-layer wind ({out['machine']}; "
-             "`python -m taichi_snow.bench.layer_cube`): periodic, the wall function and Smagorinsky's eddies on, "
+             "`python -m taichi_snow.bench.layer_cube`): periodic, the wall function and the eddies on, "
              f"MacCormack, {out['rows'][0]['seconds']:.0f} H/U, the second half averaged.", "",
              "| cells per H | eddies | cells | X_R / H | published | x_F / H (horseshoe) | published | reverse flow in front | wall s |",
              "|---|---|---|---|---|---|---|---|---|"]
@@ -108,7 +108,7 @@ def main(argv=None):
     from .. import runtime
     runtime.ensure("cpu")
     out = {"machine": machine(), "rows": [run_one(n, a.seconds, turbulence=t) for n in (a.n or RESOLUTIONS)
-                                          for t in (a.turbulence or ("smagorinsky", "mixing_length"))],
+                                          for t in (a.turbulence or ("mixing_length", "smagorinsky"))],
            "published": PUBLISHED, "citation": CITATION}
     with open(a.json, "w") as f:
         json.dump(out, f, indent=1)

@@ -282,7 +282,7 @@ class Scene(_Cfg):
             self._derived.add("snow.spawn")
         if a.turbulence is None:     # the eddies under a boundary layer on the grid
             layer = any(w.type == "boundary_layer" for w in self.wind)
-            a.turbulence = "smagorinsky" if layer and a.model == "grid" else "none"
+            a.turbulence = "mixing_length" if layer and a.model == "grid" else "none"
             self._derived.add("air.turbulence")
         if a.smagorinsky is None:
             a.smagorinsky = WALL_SMAGORINSKY if a.turbulence != "none" else 0.0

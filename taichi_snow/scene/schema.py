@@ -146,14 +146,14 @@ SECTIONS = {
             "roof, a building's side, the terrain), so a layer the grid cannot resolve keeps its log law. "
             "No flux through the walls (the boundary-layer wind's wall function gives their stress). See "
             "\"The boundary-layer wind\".",
-            options=TURBULENCE, shown="`smagorinsky` under a `boundary_layer` wind, else `none`"),
+            options=TURBULENCE, shown="`mixing_length` under a `boundary_layer` wind, else `none`"),
         Key("smagorinsky", "number", None, "Used only by `model: grid`. The Smagorinsky constant C_s: of the "
             "eddy viscosity (`turbulence: smagorinsky`) and of the snow's dispersion by the eddies smaller "
             "than a cell: each flake also takes the random walk of a tracer of diffusivity `K = nu_t`, 0 in "
             "still or uniform air. `0.17` is Lilly's value for isotropic turbulence (the sealed scene sets it); "
             "`0.1` Deardorff's for sheared flow near walls. `0` switches the walk off (compiled out); it must "
             "be > 0 with `turbulence: smagorinsky`. See \"Air on a grid\".", ge=0,
-            shown="`0.1` with `turbulence: smagorinsky`, else `0`"),
+            shown="`0.1` with `turbulence: smagorinsky` or `mixing_length`, else `0`"),
         Key("mixing_limit", "number", MIXING_LIMIT, "Used only by `turbulence: mixing_length`. Blackadar's "
             "asymptotic mixing length, the largest eddy far from the walls: `0.00027 G / f` in the atmosphere "
             "(about 40 m); for a channel of half-height `delta`, about `0.14 delta` (Nikuradse).", unit="m", gt=0),

@@ -253,14 +253,13 @@ def _boundary_layer(ctx, key, raw, w):
 
 
 def _boundary_layer_air(ctx, out):
-    """The eddies' C_s > 0 where they are on (Scene._derive gives the defaults), and what a
+    """C_s > 0 under turbulence: smagorinsky (the mixing length may take 0), and what a
     boundary_layer wind asks of the grid air: periodic sides (the flow rate is held by a body force)
     or open ones (inflow and outflow), and free-slip solids (the walls are rough instead); open
     sides only on the grid and under a boundary_layer wind."""
     layer = [i for i, w in enumerate(out["wind"]) if w["type"] == "boundary_layer"]
     air = out["air"]
-    eddies = air["turbulence"] == "smagorinsky" or (air["turbulence"] is None and layer and air["model"] == "grid")
-    if eddies and air["smagorinsky"] == 0:
+    if air["turbulence"] == "smagorinsky" and air["smagorinsky"] == 0:     # (mixing_length may take C_s 0)
         ctx.fail("air.smagorinsky", "the eddy viscosity (turbulence: smagorinsky) needs C_s > 0; "
                  "give turbulence: none for none")
     sides = (out.get("domain") or {}).get("sides")

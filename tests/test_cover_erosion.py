@@ -161,13 +161,19 @@ def test_mass_is_conserved_exactly_while_the_wind_moves_the_snow(model):
     sim.close()
 
 
-def test_wind_above_the_threshold_lowers_the_cover_upwind_and_carries_it_downwind(scene_path):
-    """The drift scene in an 8 m/s wind over a laid cover of 5 cm: the open ground upwind of the cube
-    loses snow (the snowfall cannot settle there), and the saltating flakes carry it downwind until
-    the wind drops against the cube's windward face, where it piles deeper than the laid cover and
-    20 minutes of snowfall (1 cm) together. Measured: 1.9 cm upwind, 18-54 cm at the face."""
-    scene = Scene.load(scene_path("drift")).replace(**{
-        "wind[0].velocity": [8.0, 0.0, 0.0], "wind[0].relax": 1.0, "cover.erosion.rate": 5e-2, "snow.count": 20000})
+def test_wind_above_the_threshold_lowers_the_cover_upwind_and_carries_it_downwind():
+    """An 8 m cube on 2 m cells in a uniform 8 m/s wind over a laid cover of 5 cm: the open ground
+    upwind of the cube loses snow (the snowfall cannot settle there), and the saltating flakes carry
+    it downwind until the wind drops against the cube's windward face, where it piles deeper than
+    the laid cover and 20 minutes of snowfall (1 cm) together. Measured: 1.9 cm upwind, 18-54 cm at
+    the face."""
+    scene = Scene.from_dict({
+        "name": "drift, uniform wind", "seed": 11, "time": {"dt": 0.041667},
+        "domain": {"cells": [13, 8, 13], "spacing": 4.0}, "air": {"model": "grid", "cell": 2.0, "advection": "maccormack"},
+        "snow": {"count": 20000, "fall_speed": 1.0, "reaction": 0.02},
+        "wind": [{"type": "global", "velocity": [8.0, 0, 0], "relax": 1.0, "fraction": 1.0}],
+        "buildings": [{"box": {"min": [18, 0, 22], "max": [26, 8, 30]}}],
+        "cover": {"cell": 1.0, "rate": 3.0, "accelerate": 60, "erosion": {"threshold": 5.0, "rate": 5e-2}}})
     sim = Simulation(scene)
     c = sim.cover
     d0 = 0.05

@@ -1,14 +1,17 @@
 name: roof_step
-description: A two-level flat roof in a steady 4.5 m/s wind blowing from the low roof toward the high one, with erosion - the snow piles on the low roof against the step
+description: A low flat roof against a taller building, the wind blowing from the low roof toward the step (a boundary-layer wind of 4 m/s at 10 m over snow), an hour of snowfall in a minute, with erosion - the snow piles on the low roof against the step, and the high roof's windward edge is scoured
 seed: 12
 time:   {dt: 0.041667}
-domain: {cells: [13, 8, 13], spacing: 4.0, sides: periodic, fixed_layers: [bottom, top]}
-air:    {model: grid, cell: 2.0, advection: maccormack}   # 2 m cells: the step is 3 cells high
-snow:   {count: 40000, fall_speed: 1.0, reaction: 0.02}
+# 96 m along the wind, 32 m high, 56 m across: periodic
+domain: {cells: [24, 8, 14], spacing: 4.0, sides: periodic}
+# 1 m cells: 8 across the 8 m step
+air:    {model: grid, cell: 1.0, advection: maccormack}
+snow:   {count: 400000, fall_speed: 1.0}
 wind:
-  - {type: global, velocity: [4.5, 0, 0], relax: 5.0, fraction: 1.0}
+  # u* = 0.15 m/s over z0 = 2e-4 m (snow): 0.8 of the erosion threshold in the open
+  - {type: boundary_layer, speed: 4.0, height: 10.0, roughness: 2.0e-4}
 buildings:
-  - {box: {min: [8, 0, 16], max: [28, 6, 36]}}     # the low roof, 6 m up, 20 m along the wind
-  - {box: {min: [28, 0, 16], max: [38, 12, 36]}}   # the high roof, 12 m: a 6 m step facing the wind
-cover:  {cell: 1.0, rate: 3.0, accelerate: 60, erosion: {threshold: 5.0}}
-camera: {position: [60, 34, 80], lookat: [24, 4, 26], fov: 45}
+  - {box: {min: [16, 0, 18], max: [40, 4, 38]}}    # the low roof, 4 m up, 24 m along the wind
+  - {box: {min: [40, 0, 18], max: [52, 12, 38]}}   # the high roof, 12 m: an 8 m step facing the wind
+cover:  {cell: 1.0, rate: 3.0, accelerate: 60, erosion: {friction_threshold: 0.19}}
+camera: {position: [84, 38, 88], lookat: [36, 4, 28], fov: 45}

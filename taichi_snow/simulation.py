@@ -99,7 +99,7 @@ class Simulation:
                     from .cover.erosion import Erosion
                     self.erosion = Erosion(scene, self.cover, self.air, scene.snow.count)
                     self.cover.attach(self.erosion)
-            self.snow = Snow(scene, self.layout, self.air, cfg, self.cover, self.erosion, self.solid_field)
+            self.snow = Snow(scene, self.layout, self.air, cfg, self.cover, self.erosion, self.solid_field, self.wind)
             self.watchdog_every = int(watchdog_every)
             self.watchdog = Watchdog(self) if self.watchdog_every > 0 else None
         if self.cover is not None:

@@ -18,7 +18,7 @@ from . import runtime
 from .bins import Bins, wrap
 from .cover.erosion import BLOWN, SETTLE
 from .cover.surface import LOW, TOP
-from .physics import GRAVITY, scene_drag, scene_sigma
+from .physics import GRAVITY, log_law, scene_drag, scene_sigma
 from .rng import uniform3
 from .runtime import fill
 
@@ -32,7 +32,7 @@ TINY_WEIGHT = 1e-30  # stable: a flake with no air in reach divides by this, not
 class Snow:
     force_atomic = False      # tests: run the GPU's atomic reaction sums on the CPU
 
-    def __init__(self, scene, layout, air, cfg, cover=None, erosion=None, solids=None):
+    def __init__(self, scene, layout, air, cfg, cover=None, erosion=None, solids=None, wind=None):
         self.count = scene.snow.count
         self.air = air                                  # the air model (air/base.py)
         self.size = tuple(float(s) for s in scene.domain.size)
@@ -69,6 +69,15 @@ class Snow:
         # part in the last bit. A product read from a field has one grouping.
         self.rate_dt = runtime.vector(2, float, ())
         self.uniform_drag = runtime.vector(2, float, ())   # (e, frac) of exact_drag at k = b sigma, per substep
+        # under a boundary-layer wind a flake starts (and starts again) moving with the layer's wind
+        # at its height, as snow that falls into the domain from above does: at rest, every new flake
+        # would take the wind's momentum from the air where it spawns (measured: with the drift
+        # scene's snow that slowed the layer's top, and the flow rate's hold sped up its ground)
+        self.wind = wind
+        layer = [k for k, on in enumerate(wind.layered) if on] if wind is not None else []
+        self.layer = layer[0] if layer else -1
+        self.layered = bool(layer)
+        self.layer_wind = runtime.vector(3, float, ())      # the layer's wind at its height this substep
         self.respawned = runtime.field(ti.i32, 3)           # [ground, collision, left through an open side]
         self.left = runtime.field(ti.i64, ())               # quanta of snow the flakes that left carried
         self.spawn_lo = runtime.vector(3, float, ())
@@ -80,7 +89,12 @@ class Snow:
         fill(self.spawn_hi, scene.snow.spawn.max)
         if self.count:
             fill(self.pos, layout.snow_pos)
-            fill(self.vel, np.tile(self.respawn_velocity(), (self.count, 1)))
+            vel = np.tile(self.respawn_velocity(), (self.count, 1))
+            if self.layered:
+                w = scene.wind[self.layer]
+                along = w.speed * np.asarray(w.direction, float) * log_law(layout.snow_pos[:, 1], w.height, w.roughness)[:, None]
+                vel[:, [0, 2]] += along[:, [0, 2]]
+            fill(self.vel, vel)
             fill(self.id, np.arange(self.count, dtype=np.int32))
         self.watchdog = None    # the Watchdog, which attaches itself: it checks each flake in this pass
         # the per-chunk sums the flakes add their reaction into (the air's), or None
@@ -102,6 +116,8 @@ class Snow:
     def advance(self, t, dt, sub, step):
         """Every flake's substep (flake). With the reaction on, the flakes run chunk by chunk, so
         that their sums into the air keep a fixed order (chunk_sums.py)."""
+        if ti.static(self.layered):
+            self.layer_wind[None] = self.wind.source(self.layer, t)
         if ti.static(self.stable):
             self.rate_dt[None] = ti.Vector([self.b[None] * dt, self.alpha_b[None] * self.b[None] * dt])
             if ti.static(self.air.uniform):   # k = b sigma is the same for every flake: its exp once
@@ -274,6 +290,7 @@ class Snow:
     @ti.func
     def respawn(self, i, sub, new):
         """A flake that landed, hit or left starts again in the spawn box at its still-air fall speed
+        (and under a boundary-layer wind, the layer's wind at its height)
         (one blown on by the wind too, keeping its snow: new False)."""
         if ti.static(self.erodes):
             if new:                             # a new flake brings new snow; one blown on keeps its own
@@ -284,6 +301,9 @@ class Snow:
         lo, hi = self.spawn_lo[None], self.spawn_hi[None]
         p = lo + uniform3(self.id[i], sub, 1, self.seed) * (hi - lo)
         u = ti.Vector([0.0, vy0, 0.0])
+        if ti.static(self.layered):
+            g = self.layer_wind[None] * self.wind.profile(self.layer, p[1])
+            u = ti.Vector([g[0], vy0, g[2]])
         return p, u
 
     # -- keeping the flakes in cell order, for locality ------------------------------------------

@@ -12,7 +12,7 @@ from conftest import ROOT
 from test_cli import cli as run_cli
 
 SEED_SCENES = list(data.SEED_SCENES)
-SHIPPED = sorted(SEED_SCENES + ["drift", "roof_step", "village"])   # what must ship: the thesis's six, the cover's two, the meshes' one
+SHIPPED = sorted(SEED_SCENES + ["drift", "roof_step", "storm", "village"])   # the thesis's six, the cover's three, the meshes' one
 
 
 def test_scenes_lists_every_shipped_scene_with_its_description(tmp_path):

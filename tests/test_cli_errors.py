@@ -71,7 +71,7 @@ def test_an_unknown_scene_name_lists_the_shipped_ones(capsys):
     assert cli.main(["check", "no_such_scene"]) == 2
     err = one_line(capsys)
     assert err.startswith("taichi-snow: SCENE: 'no_such_scene' is neither a file here nor a shipped scene")
-    assert "(shipped: building, calm, drift, global_wind, local_wind, mover, roof_step, sealed, village)" in err
+    assert "(shipped: building, calm, drift, global_wind, local_wind, mover, roof_step, sealed, storm, village)" in err
 
 
 def test_an_unexpected_error_is_one_line_exit_1_and_debug_shows_the_traceback(capsys, monkeypatch):

@@ -68,3 +68,22 @@ def test_a_triangular_drift_against_a_step_reads_back_its_height_and_length():
     assert s["drift_length_m"] == pytest.approx(40.0 - 35.5 + 0.5)      # the toe: 35.5 m, the first column >= h_d / 10
     assert s["asce_width_m"] == pytest.approx(4 * s["drift_height_m"])
     assert s["high_edge_over_mean"] == 0.0
+
+
+def test_the_flakes_are_drawn_larger_when_sparse_and_smaller_when_dense():
+    """render/drawables.flake_scale: 1 from FLAKE_DENSE to FLAKE_SPACING apart, growing linearly to
+    FLAKE_GROW when sparser, and under FLAKE_DENSE shrinking as s^1.5, so n r^2 stays that of flakes
+    FLAKE_DENSE apart: the drift scene's 400k flakes do not hide its cube."""
+    from types import SimpleNamespace
+
+    from taichi_snow.render.drawables import FLAKE_DENSE, FLAKE_GROW, FLAKE_SPACING, flake_scale
+
+    def scale(spacing, n=1000):
+        side = spacing * n ** (1 / 3)
+        return flake_scale(SimpleNamespace(snow=SimpleNamespace(count=n), scene=SimpleNamespace(
+            domain=SimpleNamespace(size=[side, side, side]))))
+    assert scale(1.15) == pytest.approx(1.0) and scale(2.6) == pytest.approx(2.6 / FLAKE_SPACING)
+    assert scale(100.0) == FLAKE_GROW
+    assert scale(0.5) == pytest.approx((0.5 / FLAKE_DENSE) ** 1.5)
+    for s in (0.3, 0.6, 0.9):                            # the same cover of the screen as at FLAKE_DENSE
+        assert scale(s) ** 2 / s ** 3 == pytest.approx(1.0 / FLAKE_DENSE ** 3)

@@ -117,6 +117,11 @@ def test_a_diagonal_wind_enters_two_sides_and_snow_leaves_with_its_mass_counted(
         "wind": [dict(LAYER, speed=8.0, direction=[3, 0, 4])],
         "cover": {"cell": 2.0, "accelerate": 600.0, "initial_depth": 0.2, "erosion": {"friction_threshold": 0.2}}})
     with Simulation(sc) as sim:
+        # the flakes start with the layer's wind at their height (and their still-air fall speed)
+        p0, v0 = sim.snow.pos.to_numpy(), sim.snow.vel.to_numpy()
+        along = 8.0 * log_law(p0[:, 1], Z_REF, Z0)
+        assert np.allclose(v0[:, 0], 0.6 * along, rtol=1e-5) and np.allclose(v0[:, 2], 0.8 * along, rtol=1e-5)
+        assert np.allclose(v0[:, 1], sim.snow.respawn_velocity()[1])
         sim.step(60)
         sim.run_phase("open sides")     # the side faces as the phase leaves them (the snow's reaction comes after)
         u = sim.air.fluid.faces_numpy()

@@ -14,6 +14,7 @@ GROUND_REACH = 64.0         # GGUI's ground plane reaches this many domain sides
 GRID_LIFT = 0.01            # GGUI's ground lines sit this many spacings above the plane (no z-fighting)
 FLAKE_SPACING = 1.3         # m: the snowfall look draws flakes at RenderOptions.snow_size where they are this far
 FLAKE_GROW = 2.5            # apart on average, larger where sparser (each stands for more snow), at most this much
+FLAKE_DENSE = 1.0           # m: where flakes are closer than this on average they are drawn smaller
 
 # (corner picks of min(0)/max(1) per axis) for each face, and its outward normal
 _BOX_FACES = [
@@ -25,13 +26,18 @@ _NORMALS = [(-1, 0, 0), (1, 0, 0), (0, -1, 0), (0, 1, 0), (0, 0, -1), (0, 0, 1)]
 
 
 def flake_scale(sim) -> float:
-    """The snowfall look's flake size factor: the flakes' mean spacing (the domain's volume per flake,
-    cube root) over FLAKE_SPACING, in [1, FLAKE_GROW]: a sparse simulated snowfall stands for a denser
-    real one, and its few flakes are drawn larger so that they show."""
+    """The snowfall look's flake size factor from the flakes' mean spacing s (the domain's volume per
+    flake, cube root): s / FLAKE_SPACING, in [1, FLAKE_GROW], a sparse simulated snowfall standing for
+    a denser real one, its few flakes drawn larger so that they show; and under FLAKE_DENSE,
+    (s / FLAKE_DENSE)^1.5, so that a dense one (hundreds of thousands of flakes, for a smooth cover)
+    covers the screen as flakes FLAKE_DENSE apart do (n r^2 per line of sight is constant) and
+    does not hide the ground."""
     n = int(sim.snow.count)
     if n <= 0:
         return 1.0
     spacing = (float(np.prod(np.asarray(sim.scene.domain.size, float))) / n) ** (1.0 / 3.0)
+    if spacing < FLAKE_DENSE:
+        return float((spacing / FLAKE_DENSE) ** 1.5)
     return float(min(max(spacing / FLAKE_SPACING, 1.0), FLAKE_GROW))
 
 

@@ -11,8 +11,10 @@ of the air interface (air/base.py).
 - levels.py: its multigrid levels in flat arrays (colours, neighbours, parents, children);
 - coupling.py: the snow's reaction onto the faces (the transposed interpolation);
 - slab_sums.py: its per-chunk sums, each chunk's row over its slab of faces and a list of the rest;
-- boundary_layer.py: the boundary-layer wind's flow rate held, and the rough walls' stress;
-- turbulence.py: the Smagorinsky eddy viscosity, in the momentum and in the flakes' random walk.
+- boundary_layer.py: the boundary-layer wind's flow rate held (periodic sides) or its inflow and
+  outflow (open sides), and the rough walls' stress;
+- turbulence.py: the eddy viscosity (Smagorinsky's, or the mixing length's), in the momentum and in
+  the flakes' random walk; the wall distance it needs.
 """
 
 # The model's Taichi-free side, read by the registry (air/__init__.py) before anything is built.

@@ -6,10 +6,12 @@ The meanings (scenes/README.md):
     faces inside its region at full strength (wind.Wind.face_accel); gusts as for particles;
   - a building's solid cells are those whose centre lies in its box; a box that covers no cell
     centre makes solid the one cell holding its centre, so no building vanishes;
-  - the eddies smaller than a cell, nu_t = (C_s Delta)^2 |S| (grid/turbulence.py): in the momentum
-    with `air.turbulence: smagorinsky`, and in the snow's random walk of diffusivity K = nu_t / Sc_t
-    (`air.smagorinsky` = C_s, 0 switches the walk off);
-  - a boundary_layer wind: its flow rate held by a body force, and rough walls (grid/boundary_layer.py);
+  - the eddies smaller than a cell, nu_t = l^2 |S| (grid/turbulence.py): in the momentum with
+    `air.turbulence: smagorinsky` (l = C_s Delta) or `mixing_length` (the larger of that and the
+    wall's mixing length), and in the snow's random walk of diffusivity K = nu_t / Sc_t
+    (`air.smagorinsky` = C_s, 0 switches the walk off unless the momentum has eddies);
+  - a boundary_layer wind: its flow rate held by a body force over periodic sides, or its profile
+    flowing in and out of open ones, and rough walls (grid/boundary_layer.py);
   - a mover is a solid sphere of radius max(radius, 0.5 min(h)) centred on its path point at the
     end of the substep: the cells whose centre it holds are solid with its velocity, which the
     projection imposes on their faces, so the flow goes round it and leaves a wake.

@@ -1,5 +1,5 @@
 name: storm
-description: Six hours of heavy snowfall (6 cm an hour) in a boundary-layer wind of 4.5 m/s at 10 m over snow, round a barn, a house, a tower and a snow fence, in a minute - a third of a metre on open ground, a metre against the windward walls, drifts in the lees and behind the fence, the ground scoured round the corners
+description: Six hours of heavy snowfall (8 cm an hour) in a boundary-layer wind of 4.5 m/s at 10 m over snow, round a barn, a house, a tower and a snow fence, in a minute - a third of a metre on open ground, a metre against the windward walls, drifts in the lees and behind the fence, the ground scoured round the corners
 seed: 13
 time:   {dt: 0.041667}
 # 96 m along the wind, 32 m high, 64 m across: periodic
@@ -15,5 +15,6 @@ buildings:
   - {box: {min: [22, 0, 38], max: [32, 6, 50]}}    # the house, 6 m
   - {box: {min: [54, 0, 28], max: [62, 16, 36]}}   # the tower, 16 m
   - {box: {min: [76, 0, 6], max: [77, 2, 30]}}     # a snow fence, 2 m high, across the wind
-cover:  {cell: 1.0, rate: 6.0, accelerate: 360, erosion: {friction_threshold: 0.21}}
-camera: {position: [110, 34, 96], lookat: [48, 2, 30], fov: 45}
+cover:  {cell: 1.0, rate: 8.0, accelerate: 360, erosion: {friction_threshold: 0.21}}
+# from upwind and to the side, low: the windward piles, the scour round the corners and the fence's drift
+camera: {position: [-14, 18, -22], lookat: [46, 0, 30], fov: 50}

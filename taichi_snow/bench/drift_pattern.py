@@ -12,7 +12,8 @@ The zones, for a box from (x0, z0) to (x1, z1) of height H with the wind along +
 - beyond the sides: the strips H/2-3H/2 outside each side, from the windward face to H behind the lee;
 - lee: the strip H/4-3H/2 behind the lee face, over the width;
 - open ground: the columns farther than 2H from the box (and not in its wake, within 6H behind it
-  and H/2 to either side), whose scatter of h/h0 column to column is the map's noise.
+  and H/2 to either side), whose scatter of h/h0 column to column is the map's noise (measured
+  where the columns are that far from every box).
 Each zone gives its mean h/h0 (h0 the open-ground mean, as the map's) and the mean over each
 zone's two sides where it has two.
 """
@@ -64,8 +65,11 @@ def pattern(scene, depth) -> dict:
     for name, m in zones(box, shape, cell).items():
         out["zones"][name] = {"mean": float(ratio[m].mean()), "min": float(ratio[m].min()),
                               "max": float(ratio[m].max()), "columns": int(m.sum())}
-    op = zones(box, shape, cell)["open ground"]
+    op = np.ones(shape, bool)                 # 2 H clear of every box (and of its wake)
+    for lo, hi in scene.boxes():
+        op &= zones((lo, hi), shape, cell)["open ground"]
     out["open_scatter"] = float(ratio[op].std())
+    out["open_columns"] = int(op.sum())
     return out
 
 

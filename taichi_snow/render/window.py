@@ -269,7 +269,7 @@ class DemoState:
         from .drawables import air_particles
         sim = self.sim
         air = air_particles(sim)
-        ground, coll = sim.snow.respawned.to_numpy()
+        ground, coll, left = (int(x) for x in sim.snow.respawned.to_numpy())
         rows = [("text", f"scene: {self.scene.name}  (1-9 switch)"),
                 ("text", f"fps {fps:5.1f}   sim {self.sim_ms:6.2f} ms/step"),
                 ("text", (frame or FrameTimes()).describe()),
@@ -277,7 +277,8 @@ class DemoState:
         if sim.air.particles() is not None or sim.air.has_wind_field:
             rows.append(("text", sim.air.readout()))
         rows += [("text", f"snow: {sim.snow.count}"),
-                ("text", f"respawned: ground {ground}  collision {coll}   t = {sim.t:.1f} s")]
+                ("text", f"respawned: ground {ground}  collision {coll}"
+                         + (f"  left {left}" if sim.scene.domain.sides == "open" else "") + f"   t = {sim.t:.1f} s")]
         if getattr(sim, "cover", None) is not None:
             rows.append(("text", self._cover_line()))
         if self.message:

@@ -9,12 +9,11 @@ length (the cross-wind mean), is set beside the log law. Target (issue 21): with
 second cell up to half the domain's height. Run with each closure of the eddies.
 """
 import argparse
-import json
 import time
 
 import numpy as np
 
-from .timing import machine
+from .timing import machine, write_outputs
 
 U, Z_REF, Z0 = 5.0, 10.0, 0.03
 LENGTH, HEIGHT, WIDTH = 256.0, 64.0, 32.0
@@ -84,12 +83,7 @@ def main(argv=None):
     from .. import runtime
     runtime.ensure("cpu")
     out = {"machine": machine(), "rows": [run_one(c, t) for c in (a.cell or CELLS) for t in (a.turbulence or CLOSURES)]}
-    with open(a.json, "w") as f:
-        json.dump(out, f, indent=1)
-    text = markdown(out)
-    with open(a.md, "w") as f:
-        f.write(text)
-    print(text)
+    print(write_outputs(out, markdown(out), a.json, a.md))
     return 0
 
 

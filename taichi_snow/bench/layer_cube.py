@@ -18,12 +18,11 @@ width), averaged over the second half of the run:
 Published: X_R = 1.61 H, x_F = 1.04 H (Re = 40 000, a fully developed channel flow).
 """
 import argparse
-import json
 import time
 
 import numpy as np
 
-from .timing import machine
+from .timing import machine, write_outputs
 from .validation import H, crossing, reattachment
 
 U = 1.0
@@ -110,12 +109,7 @@ def main(argv=None):
     out = {"machine": machine(), "rows": [run_one(n, a.seconds, turbulence=t) for n in (a.n or RESOLUTIONS)
                                           for t in (a.turbulence or ("mixing_length", "smagorinsky"))],
            "published": PUBLISHED, "citation": CITATION}
-    with open(a.json, "w") as f:
-        json.dump(out, f, indent=1)
-    text = markdown(out)
-    with open(a.md, "w") as f:
-        f.write(text)
-    print(text)
+    print(write_outputs(out, markdown(out), a.json, a.md))
     return 0
 
 

@@ -11,10 +11,9 @@ Written: docs/results/snowdrift_cube.json (the zones, drift_pattern.py), the h/h
 screenshots/snowdrift_cube_map.png and a Markdown table beside the field's pattern.
 """
 import argparse
-import json
 import time
 
-from .timing import machine
+from .timing import machine, write_outputs
 
 H = 1.0
 FIELD = {"windward": "the deepest drift", "corners": "eroded", "sides": "eroded",
@@ -82,12 +81,7 @@ def main(argv=None):
     runtime.ensure("cpu")
     p = run(a.seconds, a.n, a.count, a.map)
     p["machine"] = machine()
-    with open(a.json, "w") as f:
-        json.dump(p, f, indent=1)
-    text = markdown(p)
-    with open(a.md, "w") as f:
-        f.write(text)
-    print(text)
+    print(write_outputs(p, markdown(p), a.json, a.md))
     return 0
 
 

@@ -16,5 +16,5 @@ buildings:
   - {box: {min: [54, 0, 28], max: [62, 16, 36]}}   # the tower, 16 m
   - {box: {min: [76, 0, 6], max: [77, 2, 30]}}     # a snow fence, 2 m high, across the wind
 cover:  {cell: 1.0, rate: 8.0, accelerate: 360, erosion: {friction_threshold: 0.21}}
-# from upwind and to the side, low: the windward piles, the scour round the corners and the fence's drift
-camera: {position: [-14, 18, -22], lookat: [46, 0, 30], fov: 50}
+# low, upwind of the barn's windward corner: its windward pile, the scour round the corner, the tower beyond
+camera: {position: [4, 7, -6], lookat: [26, 0.5, 14], fov: 55}

@@ -15,6 +15,8 @@ import tempfile
 import time
 from pathlib import Path
 
+from taichi_snow.render.options import RenderOptions
+
 DRAW = """
 import sys
 from taichi_snow import runtime
@@ -24,8 +26,9 @@ from taichi_snow.render.options import RenderOptions
 from taichi_snow.simulation import Simulation
 ckpt, out, renderer = sys.argv[1:4]
 w, h = (int(v) for v in sys.argv[4].split("x"))
+size = float(sys.argv[5])
 with Simulation.load(ckpt) as sim:
-    render_run(sim, Camera.for_scene(sim.scene), RenderOptions(show_wind=False), 0, out_png=out,
+    render_run(sim, Camera.for_scene(sim.scene), RenderOptions(show_wind=False, snow_size=size), 0, out_png=out,
                renderer=renderer, size=(w, h), progress=False)
 print("wrote", out)
 """
@@ -38,6 +41,9 @@ def main(argv=None):
     p.add_argument("--dir", default="screenshots")
     p.add_argument("--size", default="1280x720")
     p.add_argument("--data", default="docs/results", help="where the depth (NAME_depth.npy) and its pattern go")
+    p.add_argument("--snow-size", type=float, default=RenderOptions.snow_size,
+                   help="the flakes' radius in the screenshots, m (smaller: the cover shows through a dense snowfall)")
+    p.add_argument("--state", help="keep the state after N steps here (.npz), or draw from it if it exists")
     a = p.parse_args(argv)
     from taichi_snow import cli, runtime
     runtime.ensure("cpu")
@@ -51,9 +57,10 @@ def main(argv=None):
     out.mkdir(parents=True, exist_ok=True)
     t0 = time.perf_counter()
     with tempfile.TemporaryDirectory() as tmp:
-        ckpt = Path(tmp) / "state.npz"
-        with Simulation(scene) as sim:
-            sim.step(a.steps)
+        ckpt = Path(a.state) if a.state else Path(tmp) / "state.npz"
+        with (Simulation.load(str(ckpt)) if ckpt.exists() else Simulation(scene)) as sim:
+            if sim.steps_done < a.steps:
+                sim.step(a.steps - sim.steps_done)
             wall = time.perf_counter() - t0
             stats = sim.stats()
             snap = sim.snapshot()
@@ -78,7 +85,8 @@ def main(argv=None):
             if "step" in pat:
                 print(json.dumps({k: v for k, v in pat["step"].items() if not isinstance(v, list)}))
         for renderer, name in (("canvas", f"{scene.name}.png"), ("ggui", f"{scene.name}_ggui.png")):
-            subprocess.run([sys.executable, "-c", DRAW, str(ckpt), str(out / name), renderer, a.size], check=True)
+            subprocess.run([sys.executable, "-c", DRAW, str(ckpt), str(out / name), renderer, a.size, str(a.snow_size)],
+                           check=True)
     return 0
 
 

@@ -326,6 +326,7 @@ class Simulation:
         finite = all(bool(np.all(np.isfinite(v))) for v in snap.values() if v.dtype.kind == "f")
         air = self.air.stats(snap)      # air_max_speed, and the model's own (grid_cells, divergence, ...)
         ground, collision, left = (int(x) for x in self.snow.respawned.to_numpy())
+        ground -= left                                # (a flake that left respawns as one that landed)
         mean_v = snap["snow_vel"].mean(axis=0) if self.snow.count else np.zeros(3)
         out = {
             "scene": self.scene.name,
@@ -361,12 +362,12 @@ class Simulation:
         load, and the new load of each flake that settled or left; none with snowfall false).
         held + carried + left == delivered."""
         c = self.cover
-        landed, _, out = (int(x) for x in self.snow.respawned.to_numpy())
+        renewed, _, out = (int(x) for x in self.snow.respawned.to_numpy())   # (renewed: landed or left)
         carried = self.snow.count * c.fresh if self.erosion is None else self.erosion.carried(self.snow.count)
         laid = c.laid * c.shape[0] * c.shape[1]
         left = int(self.snow.left.to_numpy())
         return {"held": c.quanta_held(), "carried": carried, "left": left,
-                "delivered": laid + (self.snow.count + landed + out) * c.fresh, "landed": landed, "laid": laid}
+                "delivered": laid + (self.snow.count + renewed) * c.fresh, "landed": renewed - out, "laid": laid}
 
     def _cover_stats(self, snap) -> dict:
         """The cover's depths and its mass balance (cover_balance)."""

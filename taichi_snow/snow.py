@@ -140,28 +140,13 @@ class Snow:
         self.air.deposit(i, s, u - u0 - ti.Vector([0.0, -GRAVITY, 0.0]) * dt)   # (2.13): the drag's impulse
         p = self.air.displace(i, p0, sub, dt)             # the air's unresolved eddies
         p, u = self.move(p, u, dt)                        # (2.12)
-        if ti.static(self.open):
-            if self.outside(p):
-                self.leave(i)
-                p, u = self.respawn(i, sub, True)
-            else:
-                p, u = self.lands(i, sub, p0, p, u, s)
-        else:
-            p, u = self.lands(i, sub, p0, p, u, s)
+        hit = self.collide(p, s)
+        ground, hit, blown, p, u = self.land(i, sub, p0, p, u, hit)
+        if ground or hit or blown:
+            p, u = self.respawn(i, sub, ground, hit)
         self.pos[i] = p
         self.vel[i] = u
         self.check(i, p, u)
-
-    @ti.func
-    def lands(self, i, sub, p0, p, u, s):
-        """Collide and land; a flake that landed, hit or was blown on respawns."""
-        hit = self.collide(p, s)
-        ground, hit, blown, p, u = self.land(i, sub, p0, p, u, hit)
-        if ground or hit:                                 # counted as [ground, collision]
-            ti.atomic_add(self.respawned[1 - ti.cast(ground, ti.i32)], 1)
-        if ground or hit or blown:
-            p, u = self.respawn(i, sub, ground)
-        return p, u
 
     @ti.func
     def outside(self, p) -> bool:
@@ -170,7 +155,8 @@ class Snow:
 
     @ti.func
     def leave(self, i):
-        """A flake out through an open side: counted, its snow with it (the budget's `left`)."""
+        """A flake out through an open side: counted, its snow with it (the budget's `left`); it then
+        respawns as one that landed, with new snow."""
         ti.atomic_add(self.respawned[2], 1)
         if ti.static(self.covers):
             load = self.cover.fresh
@@ -261,7 +247,13 @@ class Snow:
     def land(self, i, sub, p0, p, u, hit):
         """Under the ground (flat, or the terrain's), or with a cover: the roof, box face or snow
         surface it touches on its way from p0 (cover/surface.py), where it settles, is lifted or
-        blown on by the wind (cover/erosion.py). Returns (ground, hit, blown, p, u)."""
+        blown on by the wind (cover/erosion.py). Returns (ground, hit, blown, p, u). Out through an
+        open side it has left (leave): ground, so that it respawns with new snow."""
+        gone = False
+        if ti.static(self.open):
+            gone = self.outside(p)
+            if gone:
+                self.leave(i)
         floor = 0.0
         if ti.static(self.terrain):
             floor = self.solids.ground(p[0], p[2])
@@ -269,7 +261,7 @@ class Snow:
         blown = False
         if ti.static(self.covers):
             ground = False
-            if not hit:
+            if not hit and not gone:
                 where, c, side = 0, ti.Vector([0, 0]), 0
                 where, c, side, p, u = self.cover.touch(p0, p, u)
                 hit = side > 0
@@ -285,15 +277,19 @@ class Snow:
                         self.cover.deposit(p, c, load, where == LOW)
                         ground = True
                     blown = fate == BLOWN
+        if gone:
+            ground, hit, blown = True, False, False
         return ground, hit, blown, p, u
 
     @ti.func
-    def respawn(self, i, sub, new):
+    def respawn(self, i, sub, ground, hit):
         """A flake that landed, hit or left starts again in the spawn box at its still-air fall speed
-        (and under a boundary-layer wind, the layer's wind at its height)
-        (one blown on by the wind too, keeping its snow: new False)."""
+        (and under a boundary-layer wind, the layer's wind at its height); one blown on by the wind
+        too, keeping its snow. Counted as [ground, collision] (one that left, as ground)."""
+        if ground or hit:
+            ti.atomic_add(self.respawned[1 - ti.cast(ground, ti.i32)], 1)
         if ti.static(self.erodes):
-            if new:                             # a new flake brings new snow; one blown on keeps its own
+            if ground:                          # a new flake brings new snow; one blown on keeps its own
                 self.erosion.renew(self.id[i])
         vy0 = 0.0
         if self.b[None] > 0:

@@ -8,5 +8,7 @@
 - solvers.py: the pressure solvers side by side;
 - validation.py: the grid air against published results (cavity, cube);
   layer_cube.py: the cube in the boundary-layer wind, through a scene; fetch.py: an empty open fetch
-  against the log law.
+  against the log law;
+- drift_pattern.py: a cover map's zones round a box in the field test's terms, and a roof step's drift
+  against the codes; snowdrift_cube.py: the snowdrift round a 1 m cube in Tominaga's setup.
 """

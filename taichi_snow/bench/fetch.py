@@ -5,8 +5,8 @@ The scene: an empty domain, LENGTH m long, HEIGHT m high, WIDTH m wide, with ope
 `boundary_layer` wind of U at Z_REF over roughness Z0 blows in at x = 0 and out at x = LENGTH; the
 ground is a rough wall of the same z0 (the wall function and the inflow must agree: DRIFT.md);
 MacCormack advection; no snow. The mean profile over the second half of the run, at 3/4 of the
-length (the cross-wind mean), is set beside the log law. Target (issue 21): within 10 % from the
-second cell up to half the domain's height. Run with each closure of the eddies.
+length (the cross-wind mean), is set beside the log law. The target: within 10 % from the second
+cell up to half the domain's height. Run with each closure of the eddies.
 """
 import argparse
 import time

@@ -220,7 +220,7 @@ class Snow:
     @ti.func
     def move(self, p, u, dt):
         """(2.12) r += u dt, then the domain's sides: a periodic axis wraps, a wall stops the flake
-        against it (an open side lets it out: flake() respawns it), and the top holds it under the lid."""
+        against it (an open side lets it out: land() counts it as gone), and the top holds it under the lid."""
         p = p + u * dt
         for a in ti.static(range(3)):
             if ti.static(self.periodic[a]):

@@ -58,10 +58,11 @@ def main(argv=None):
     t0 = time.perf_counter()
     with tempfile.TemporaryDirectory() as tmp:
         ckpt = Path(a.state) if a.state else Path(tmp) / "state.npz"
-        with (Simulation.load(str(ckpt)) if ckpt.exists() else Simulation(scene)) as sim:
+        loaded = ckpt.exists()
+        with (Simulation.load(str(ckpt)) if loaded else Simulation(scene)) as sim:
             if sim.steps_done < a.steps:
                 sim.step(a.steps - sim.steps_done)
-            wall = time.perf_counter() - t0
+            wall = None if loaded else time.perf_counter() - t0     # (a redraw from a state: no run timed)
             stats = sim.stats()
             snap = sim.snapshot()
             maps.plot_depth(out / f"{scene.name}_map.png", snap, scene, sim.cover.open)

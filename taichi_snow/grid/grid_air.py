@@ -108,7 +108,6 @@ class GridAir(AirModel):
         self.turbulent = air.turbulence != "none"                               # the eddy viscosity in the air
         # the snow's subgrid random walk
         self.disperses = scene.snow.count > 0 and (float(air.smagorinsky) > 0 or self.turbulent)
-        self.mixing_limit = float(air.mixing_limit) if air.turbulence == "mixing_length" else None
         cd = float(scene.snow.collision_distance)
         self.cd = cd
         fixed = building_cells(self.boxes, self.shape, self.h)
@@ -138,8 +137,8 @@ class GridAir(AirModel):
         self.eddies = None
         if self.disperses or self.turbulent:
             length = None
-            if self.mixing_limit is not None:
-                length = mixing_length(wall_distance(walls, self.h, self.periodic), self.mixing_limit)
+            if air.turbulence == "mixing_length":
+                length = mixing_length(wall_distance(walls, self.h, self.periodic), float(air.mixing_limit))
             self.eddies = Eddies(self.fluid, self.serial_cells, float(air.smagorinsky), momentum=self.turbulent,
                                  length=length)
         # a boundary_layer wind: its flow rate held, rough walls, and the faces start at its profile

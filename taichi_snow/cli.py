@@ -490,7 +490,11 @@ def cmd_run(args) -> int:
 
 def cmd_bench(args) -> int:
     say = lambda m: print(m, file=sys.stderr)   # noqa: E731
-    if args.which == "trade":
+    if args.which == "trade" and args.cover:
+        from .bench import cover_trade
+        _, table = cover_trade.run(json_path=args.json, md_path=args.md, say=say)
+        print(table)
+    elif args.which == "trade":
         from .bench import trade
         _, table = trade.run(json_path=args.json, plot_path=args.plot, md_path=args.md, seconds=args.seconds,
                              say=say)
@@ -639,6 +643,8 @@ def build_parser() -> argparse.ArgumentParser:
     b.add_argument("--md", help="write the table as Markdown")
     b.add_argument("--seconds", type=float, default=20.0, help="trade: simulated seconds sampled per scene")
     b.add_argument("--quick", action="store_true", help="speed, validate: smaller sizes only")
+    b.add_argument("--cover", action="store_true", help="trade: only its cover column, the h/h0 maps of the "
+                   "boundary-layer scenes against the finest run's (long: about an hour)")
     b.add_argument("--arch", default="cpu", choices=backends.ARCHS,
                    help="speed: the Taichi backend (a GPU adds 10M flakes)")
     return p

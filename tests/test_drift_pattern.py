@@ -87,3 +87,28 @@ def test_the_flakes_are_drawn_larger_when_sparse_and_smaller_when_dense():
     assert scale(0.5) == pytest.approx((0.5 / FLAKE_DENSE) ** 1.5)
     for s in (0.3, 0.6, 0.9):                            # the same cover of the screen as at FLAKE_DENSE
         assert scale(s) ** 2 / s ** 3 == pytest.approx(1.0 / FLAKE_DENSE ** 3)
+
+
+def test_the_cover_trade_error_is_the_rms_of_tiled_h_over_h0_against_brute_force():
+    from taichi_snow.bench.cover_trade import map_error, near, tiles
+    sc = scene()
+    rng = np.random.default_rng(3)
+    ref = rng.uniform(0.05, 0.15, (80, 56))
+    # h/h0 does not see a uniform scale: twice the snow everywhere is no error
+    assert map_error(sc, 2.0 * ref, ref) == {"footprint": 0.0, "near": 0.0}
+    run = ref + rng.normal(0.0, 0.02, ref.shape)
+    t, cx, cz = tiles(run, (1.0, 1.0))
+    assert t.shape == (26, 18) and np.isclose(t[3, 5], run[9:12, 15:18].mean())   # 3 x 3 m, whole tiles
+    off = np.ones((80, 56), bool)
+    off[24:32, 24:32] = False                       # the columns whose centre is over the box
+    want = {}
+    a, b = run / run[off].mean(), ref / ref[off].mean()
+    d = np.array([[a[3 * i:3 * i + 3, 3 * k:3 * k + 3].mean() - b[3 * i:3 * i + 3, 3 * k:3 * k + 3].mean()
+                   for k in range(18)] for i in range(26)])
+    want["footprint"] = np.sqrt((d ** 2).mean())
+    m = near(sc, cx, cz)
+    # within H = 8 m of the 24-32 m box: tile centres 16.5 ... 37.5 on both axes
+    assert set(np.flatnonzero(m.any(axis=1))) == {i for i in range(26) if 16 <= 3 * i + 1.5 <= 40}
+    want["near"] = np.sqrt((d[m] ** 2).mean())
+    got = map_error(sc, run, ref)
+    assert got == pytest.approx(want, rel=1e-12)

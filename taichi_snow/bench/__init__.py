@@ -1,6 +1,7 @@
 """Benchmarks (`taichi-snow bench ...`); their results are under docs/results/.
 
 - trade.py: the speed/accuracy trade over the trade points; lee.py: its lee-field metrics;
+  cover_trade.py: its cover column, the h/h0 maps of the boundary-layer scenes against the finest run;
 - stability.py: the stability map over dt and the repulsion;
 - features.py: what each optional feature costs;
 - speed.py: raw speed and the phases' profile; roofline.py: each grid phase against its bytes' floor;

@@ -1,4 +1,4 @@
-"""The `taichi-snow` command line: run, render, screenshots, check, simulate, scenes, schema, bench.
+"""The `taichi-snow` command line: run, render, screenshots, check, simulate, bake, scenes, schema, bench.
 
 Errors are one line on stderr, never a traceback: a bad scene prints PATH:LINE: key: reason and a bad
 flag `taichi-snow: --flag: reason` (exit 2); a diverged simulation exits 3; Ctrl-C exits 130; anything
@@ -13,6 +13,7 @@ import traceback
 from pathlib import Path
 
 from . import backends, data
+from .bake.rose import RoseError
 from .scene import Scene, SceneError
 
 HEADLESS_FRAMES = 480   # 20 s of snow at the seed's 24 steps/s: long enough for each scene's effect
@@ -24,6 +25,7 @@ MAX_THREADS = 1024         # far above any CPU this runs on; Taichi takes it as 
 MIN_SIDE = 16              # pixels; the largest frame is the render package's (render.MAX_SIDE, MAX_PIXELS)
 MAX_SPEED = 100.0          # playback: 100 s simulated per second shown
 MAX_TRADE_SECONDS = 24 * 3600.0   # bench trade --seconds: a simulated day per scene and point
+MAX_WINDS = 4096           # bake: directions x speeds, or a rose's rows
 # The canvas keeps per pixel an RGB float colour (3 x 4 bytes), a depth and a coverage float (4 + 4)
 # and five float layers (5 x 4), and the output image is RGB uint8 (3 bytes).
 CANVAS_BYTES_PER_PIXEL = 3 * 4 + 4 + 4 + 5 * 4
@@ -113,6 +115,8 @@ def check_flags(args):
     _count("--max-frames", getattr(args, "max_frames", None), 1, MAX_FRAMES)
     _count("--every", getattr(args, "every", None), 1, MAX_STEPS)
     _count("--threads", getattr(args, "threads", None), 1, MAX_THREADS)
+    _count("--workers", getattr(args, "workers", None), 1, MAX_THREADS)
+    _count("--directions", getattr(args, "directions", None), 1, MAX_WINDS)
     if getattr(args, "size", None) is not None:
         _check_size(args.size)
     for flag, name, hi in (("--speed", "speed", MAX_SPEED), ("--budget-ms", "budget_ms", math.inf),
@@ -138,7 +142,7 @@ def check_flags(args):
 
 
 # Optional dependencies (pyproject.toml's extras) that only some flags need: extra -> its module.
-EXTRAS = {"usd": "pxr", "video": "imageio_ffmpeg", "plot": "matplotlib"}
+EXTRAS = {"usd": "pxr", "video": "imageio_ffmpeg", "plot": "matplotlib", "ray": "ray"}
 
 
 def _need_extra(flag, extra):
@@ -149,6 +153,8 @@ def _need_extra(flag, extra):
 
 
 def _check_extras(args):
+    if getattr(args, "command", None) == "bake" and (args.workers > 1 or args.address):
+        _need_extra("--workers" if args.workers > 1 else "--address", "ray")
     if getattr(args, "export", None) and getattr(args, "format", None) == "usd":
         _need_extra("--format usd", "usd")
     if getattr(args, "video", None) and Path(args.video).suffix.lower() == ".mp4":
@@ -488,6 +494,42 @@ def cmd_run(args) -> int:
     return 0
 
 
+def _speeds(text):
+    """--speeds S1,S2,...: reference speeds >= 0."""
+    try:
+        v = [float(x) for x in text.split(",")]
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"{text!r}: give numbers separated by commas, e.g. 3,5,8") from None
+    if not v or any(not (math.isfinite(x) and x >= 0) for x in v):
+        raise argparse.ArgumentTypeError(f"{text!r}: every speed must be a number >= 0")
+    return v
+
+
+def cmd_bake(args) -> int:
+    from .bake import driver, rose
+    scene = scene_for(args)
+    if scene.cover is None:
+        raise FlagError("SCENE", f"the scene {scene.name!r} has no snow cover to bake (add a `cover:` section)")
+    if not scene.wind:
+        raise FlagError("SCENE", f"the scene {scene.name!r} has no wind to turn")
+    _check_built_size(scene)
+    if args.rose:
+        if args.speeds:
+            raise FlagError("--speeds", "goes with --directions (a rose gives each wind its speed)")
+        winds = rose.read(args.rose)
+    else:
+        winds = rose.even(scene, args.directions, args.speeds)
+    if len(winds) > MAX_WINDS:
+        raise FlagError("--speeds" if args.speeds else "--rose", f"{len(winds)} winds: at most {MAX_WINDS:,}")
+    say = lambda m: print(m, file=sys.stderr)   # noqa: E731
+    info = driver.bake(scene, winds, args.steps, args.out, workers=args.workers, threads=args.threads,
+                       address=args.address, cover_obj=args.cover_obj, say=say)
+    print(f"{scene.name}: {len(winds)} winds of {args.steps} steps in {info['wall_s']:.1f} s; expected cover "
+          f"{100 * info['open_mean_depth_m']:.2f} cm on open ground, deepest {100 * info['max_depth_m']:.2f} cm "
+          f"over the winds; wrote {args.out}")
+    return 0
+
+
 def cmd_bench(args) -> int:
     say = lambda m: print(m, file=sys.stderr)   # noqa: E731
     if args.which == "trade" and args.cover:
@@ -568,6 +610,7 @@ COMMANDS = {
     "scenes": "list the shipped scenes",
     "schema": "print the scenes' JSON Schema (for editors: taichi-snow schema > scene.schema.json)",
     "bench": "benchmarks: " + ", ".join(BENCHES),
+    "bake": "run a scene under many winds (a rose) and combine their snow covers into one",
 }
 SCENE_HELP = "a scene file, or the name of a shipped scene (see `taichi-snow scenes`)"
 
@@ -633,6 +676,23 @@ def build_parser() -> argparse.ArgumentParser:
     c.add_argument("--frames", type=int, default=HEADLESS_FRAMES)
     c.add_argument("--renderer", choices=["auto", "ggui", "canvas"], default="auto")
     view_flags(c)
+    k = command("bake", cmd_bake)
+    k.add_argument("scene", help=SCENE_HELP)
+    k.add_argument("--steps", type=int, required=True, help="steps of each wind's run")
+    k.add_argument("--out", required=True, metavar="DIR", help="where the runs and the combined cover go")
+    g = k.add_mutually_exclusive_group(required=True)
+    g.add_argument("--directions", type=int, metavar="K", help="K bearings evenly spaced from the scene's own "
+                   "wind, equally weighted")
+    g.add_argument("--rose", metavar="ROSE.csv", help="a wind per row: from_deg,speed,frequency (bearings "
+                   "clockwise from north = +z)")
+    k.add_argument("--speeds", type=_speeds, metavar="S1,S2,...", help="with --directions: these reference "
+                   "speeds at every bearing (default the scene's)")
+    k.add_argument("--workers", type=int, default=1, help="runs at once (more than one: on Ray, the extra ray)")
+    k.add_argument("--address", help="an existing Ray cluster: auto, or ray://host:port")
+    k.add_argument("--cover-obj", metavar="F.obj", help="also write the expected cover as an OBJ mesh")
+    threads_flag(k)
+    k.set_defaults(arch="cpu")
+    scene_flags(k)
     command("scenes", cmd_scenes)
     command("schema", cmd_schema)
     b = command("bench", cmd_bench, epilog="benchmarks:\n" + "\n".join(f"  {k:10s} {v}" for k, v in BENCHES.items()),
@@ -660,7 +720,7 @@ def main(argv=None) -> int:
     try:
         check_flags(args)
         return args.func(args)
-    except SceneError as e:
+    except (SceneError, RoseError) as e:
         err(_one_line(e))
         return EXIT_BAD_INPUT
     except FlagError as e:

@@ -29,8 +29,8 @@ def advanced_optimization(arch: str) -> bool:
     return not (arch == "cpu" and os.environ.get(FAST_COMPILE) == "1")
 
 
-def ensure(arch: str = "cpu", precision: str = "f32", threads=None) -> None:
-    """Initialise Taichi for `arch` and `precision` unless it already is.
+def ensure(arch: str = "cpu", precision: str = "f32", threads=None, fresh=False) -> None:
+    """Initialise Taichi for `arch` and `precision` unless it already is (`fresh`: a new runtime even so).
 
     threads: the CPU thread pool's size (ti.init's cpu_max_num_threads); None keeps the live
     runtime's (at the first init, Taichi's default: every core). Results do not depend on it.
@@ -47,7 +47,7 @@ def ensure(arch: str = "cpu", precision: str = "f32", threads=None) -> None:
     if threads is None and _current is not None:
         threads = _current[2]
     key = (arch, precision, None if threads is None else int(threads))
-    if _current == key:
+    if _current == key and not fresh:
         return
     if _current is not None:
         ti.reset()

@@ -13,7 +13,7 @@ from taichi_snow import cli
 from conftest import ROOT
 from test_cli import errors
 
-EXTRA_MODULES = {"usd": "pxr", "video": "imageio_ffmpeg", "plot": "matplotlib"}
+EXTRA_MODULES = {"usd": "pxr", "video": "imageio_ffmpeg", "plot": "matplotlib", "ray": "ray"}
 
 
 @pytest.mark.parametrize("extra, flag, argv", [

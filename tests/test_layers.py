@@ -5,7 +5,7 @@
            geometry files, the NumPy reference and metrics (BASE below);
   physics  the kernels: the air models, the snow, the cover, the step, the Simulation (the rest);
   render   the canvas, GGUI and the window (render/);
-  app      the command line, the benches and the exports (APP below).
+  app      the command line, the benches, the bake and the exports (APP below).
 
 A module imports only modules of its own layer or lower ones, a base module imports no Taichi, and
 there are no import cycles. Every import counts, also those inside functions: a lazy import is
@@ -18,7 +18,7 @@ PACKAGE = "taichi_snow"
 BASE = ("", "scene", "physics", "limits", "domain", "backends", "data", "presets", "layout", "config", "air",
         "particles", "grid", "still", "cover", "cover.budget", "cover.maps", "geometry", "geometry.mesh",
         "geometry.solids", "geometry.surfaces", "geometry.terrain", "metrics", "reference", "snowfall")
-APP = ("cli", "__main__", "bench", "export")
+APP = ("cli", "__main__", "bench", "bake", "export")
 ORDER = ("base", "physics", "render", "app")
 
 

@@ -47,9 +47,10 @@ def open_mean(snap, open_columns) -> float:
     return float(top[open_columns].mean()) if np.any(open_columns) else float(top.mean())
 
 
-def plot_depth(path, snap, scene, open_columns) -> Path:
+def plot_depth(path, snap, scene, open_columns, title=None) -> Path:
     """A top-down map of the snow on each column's topmost surface (the ground, or a roof) over the
-    open-ground mean (h/h0), with a colour bar and the buildings' outlines."""
+    open-ground mean (h/h0), with a colour bar and the buildings' outlines; `title` before h0's value
+    (default: the scene's name and what the map is)."""
     import matplotlib
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
@@ -69,7 +70,8 @@ def plot_depth(path, snap, scene, open_columns) -> Path:
     fig.colorbar(im, ax=ax, label="h / h0 (snow depth over the open-ground mean)")
     ax.set_xlabel("x (m)")
     ax.set_ylabel("z (m)")
-    ax.set_title(f"{scene.name}: snow on the ground and the roofs, h0 = {100 * h0:.1f} cm", fontsize=9)
+    title = title or f"{scene.name}: snow on the ground and the roofs"
+    ax.set_title(f"{title}, h0 = {100 * h0:.1f} cm", fontsize=9)
     fig.tight_layout()
     fig.savefig(path)
     plt.close(fig)

@@ -1,0 +1,136 @@
+"""`taichi-snow bake`: run a scene under every wind of a rose and combine the covers.
+
+The runs go one after another in this process (one worker, no Ray needed), or as Ray tasks on a local
+cluster or on the one at `address`: each task asks for `threads` CPUs, at most `workers` run at once,
+and a task whose worker dies is retried (RETRIES). Each run's result is written under DIR/runs/ as it
+lands, its stats.json last, keyed by the scene's hash, the steps and the wind: a rerun into the same DIR
+skips the runs already done, and Ctrl-C leaves those in place. The combined outputs are written when
+every run is in, from the runs' files in the rose's order, so they are the same bytes however the runs
+were spread (combine.py).
+"""
+import json
+import os
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+
+from . import combine
+from .run import run_wind, scene_hash
+
+RETRIES = 3          # Ray's retries of a task whose worker died
+SURFACE = "surface.npz"
+
+
+def run_dir(out, wind) -> Path:
+    return Path(out) / "runs" / wind.key
+
+
+def _done(out, wind, key) -> bool:
+    d = run_dir(out, wind)
+    try:
+        st = json.loads((d / "stats.json").read_text())
+    except (OSError, ValueError):
+        return False
+    return st.get("bake_key") == key and (d / "depth.npy").is_file()
+
+
+def _write_atomic(path: Path, write):
+    tmp = path.with_name(path.name + ".part")
+    write(tmp)
+    os.replace(tmp, path)
+
+
+def _save_run(out, wind, key, depth, stats, surface):
+    """A run's files: depth.npy, then stats.json (its presence marks the run done); the surfaces once."""
+    d = run_dir(out, wind)
+    d.mkdir(parents=True, exist_ok=True)
+    _write_atomic(d / "depth.npy", lambda p: np.save(open(p, "wb"), depth))
+    s = Path(out) / SURFACE
+    if not s.is_file():
+        _write_atomic(s, lambda p: np.savez(open(p, "wb"), **surface))
+    stats = dict(stats, bake_key=key, wind={"from_deg": wind.from_deg, "speed": wind.speed,
+                                            "frequency": wind.frequency})
+    _write_atomic(d / "stats.json", lambda p: p.write_text(json.dumps(stats, indent=1)))
+
+
+def _bar(total, initial):
+    from tqdm import tqdm
+    return tqdm(total=total, initial=initial, desc="bake", unit="run", file=sys.stderr,
+                mininterval=0.5 if sys.stderr.isatty() else 10.0)
+
+
+def _local(scene, todo, steps, threads, save, bar):
+    for wind in todo:
+        save(wind, *run_wind(scene, wind, steps, threads))
+        bar.update(1)
+
+
+def _ray(scene, todo, steps, threads, workers, address, save, bar):
+    import ray
+    started_here = not ray.is_initialized()
+    if started_here:
+        if address:
+            ray.init(address=address, log_to_driver=False)
+        else:
+            ray.init(num_cpus=max(os.cpu_count() or 1, workers * threads), include_dashboard=False,
+                     log_to_driver=False)
+    task = ray.remote(num_cpus=threads, max_retries=RETRIES)(run_wind)
+    ref_scene = ray.put(scene)
+    pending, queue = {}, list(todo)
+    try:
+        while queue or pending:
+            while queue and len(pending) < workers:
+                w = queue.pop(0)
+                pending[task.remote(ref_scene, w, steps, threads)] = w
+            ready, _ = ray.wait(list(pending), num_returns=1)
+            w = pending.pop(ready[0])
+            save(w, *ray.get(ready[0]))
+            bar.update(1)
+    finally:
+        for r in pending:
+            ray.cancel(r, force=True)
+        if started_here:
+            ray.shutdown()
+
+
+def bake(scene, winds, steps, out, workers=1, threads=None, address=None, cover_obj=None, say=print):
+    """Run and combine; returns bake.json's content. workers == 1 and no address: in this process."""
+    from ..bench.timing import machine
+    out = Path(out)
+    out.mkdir(parents=True, exist_ok=True)
+    h = scene_hash(scene)
+    key = f"{h}:{steps}"
+    todo = [w for w in winds if not _done(out, w, key)]
+    on_ray = workers > 1 or address is not None
+    if on_ray and threads is None:
+        threads = max(1, (os.cpu_count() or 1) // workers)
+    times = {}
+
+    def save(wind, depth, stats, surface):
+        _save_run(out, wind, key, depth, stats, surface)
+        times[wind.key] = stats["wall_s"]
+
+    say(f"bake {scene.name}: {len(winds)} winds, {len(winds) - len(todo)} already done in {out}, "
+        f"{len(todo)} to run on {workers} worker{'s' if workers > 1 else ''}"
+        + (f" (Ray{', ' + address if address else ', local'})" if on_ray else ""))
+    t0 = time.perf_counter()
+    with _bar(len(winds), len(winds) - len(todo)) as bar:
+        if not todo:
+            pass
+        elif on_ray:
+            _ray(scene, todo, steps, threads, workers, address, save, bar)
+        else:
+            _local(scene, todo, steps, threads, save, bar)
+    wall = time.perf_counter() - t0
+    depths = [np.load(run_dir(out, w) / "depth.npy") for w in winds]
+    report = combine.write(scene, winds, depths, out, np.load(out / SURFACE), cover_obj)
+    info = {"scene": scene.name, "scene_source": str(scene.source), "scene_hash": h, "steps": steps,
+            "rose": [{"from_deg": w.from_deg, "speed": w.speed, "frequency": w.frequency, "run": w.key} for w in winds],
+            "runs": {w.key: {"wall_s": json.loads((run_dir(out, w) / "stats.json").read_text())["wall_s"],
+                             "this_bake": w.key in times} for w in winds},
+            "workers": workers, "threads": threads, "ray": on_ray, "address": address,
+            "wall_s": wall, "machine": machine(), **report}
+    (out / "bake.json").write_text(json.dumps(info, indent=1))
+    return info

@@ -149,14 +149,17 @@ def _bake(yard, out, *flags, **kw):
 def _kill_a_run(proc, timeout=300):
     """SIGKILL the first Ray worker seen running a wind (its process title is ray::run_wind), a second
     into its run; the pid, or None if the bake ended first."""
-    import psutil
+    from pathlib import Path
     seen = {}
     t0 = time.time()
     while proc.poll() is None and time.time() - t0 < timeout:
-        for p in psutil.process_iter(["pid", "cmdline"]):
-            cmd = " ".join(p.info["cmdline"] or [])
-            if cmd.startswith("ray::run_wind"):
-                seen.setdefault(p.info["pid"], time.time())
+        for p in Path("/proc").glob("[0-9]*"):
+            try:
+                cmd = (p / "cmdline").read_bytes()
+            except OSError:
+                continue
+            if cmd.startswith(b"ray::run_wind"):
+                seen.setdefault(int(p.name), time.time())
         for pid, since in seen.items():
             if time.time() - since > 1.0:
                 os.kill(pid, signal.SIGKILL)

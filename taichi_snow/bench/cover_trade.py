@@ -159,10 +159,11 @@ def main(argv=None):
     ap = argparse.ArgumentParser(prog="python -m taichi_snow.bench.cover_trade", description=__doc__.split("\n")[0])
     ap.add_argument("--scenes", default=",".join(SCENES))
     ap.add_argument("--steps", type=int, default=STEPS)
+    ap.add_argument("--points", help="a comma-separated subset of " + ",".join(p[0] for p in COVER_POINTS))
     ap.add_argument("--json", default="docs/results/trade_cover.json")
     ap.add_argument("--md", default="docs/results/trade_cover.md")
     a = ap.parse_args(argv)
-    print(run(a.json, a.md, a.scenes.split(","), a.steps)[1])
+    print(run(a.json, a.md, a.scenes.split(","), a.steps, points=a.points.split(",") if a.points else None)[1])
     return 0
 
 

@@ -17,7 +17,7 @@ from pathlib import Path
 import numpy as np
 
 from . import combine
-from .run import run_wind, scene_hash
+from .one_run import run_wind, scene_hash
 
 RETRIES = 3          # Ray's retries of a task whose worker died
 SURFACE = "surface.npz"

@@ -37,8 +37,10 @@ def _done(out, wind, key) -> bool:
 
 
 def _write_atomic(path: Path, write):
+    """write(f) into a file beside `path`, renamed onto it when whole: a run killed midway leaves no half file."""
     tmp = path.with_name(path.name + ".part")
-    write(tmp)
+    with open(tmp, "wb") as f:
+        write(f)
     os.replace(tmp, path)
 
 
@@ -46,13 +48,13 @@ def _save_run(out, wind, key, depth, stats, surface):
     """A run's files: depth.npy, then stats.json (its presence marks the run done); the surfaces once."""
     d = run_dir(out, wind)
     d.mkdir(parents=True, exist_ok=True)
-    _write_atomic(d / "depth.npy", lambda p: np.save(open(p, "wb"), depth))
+    _write_atomic(d / "depth.npy", lambda f: np.save(f, depth))
     s = Path(out) / SURFACE
     if not s.is_file():
-        _write_atomic(s, lambda p: np.savez(open(p, "wb"), **surface))
+        _write_atomic(s, lambda f: np.savez(f, **surface))
     stats = dict(stats, bake_key=key, wind={"from_deg": wind.from_deg, "speed": wind.speed,
                                             "frequency": wind.frequency})
-    _write_atomic(d / "stats.json", lambda p: p.write_text(json.dumps(stats, indent=1)))
+    _write_atomic(d / "stats.json", lambda f: f.write(json.dumps(stats, indent=1).encode()))
 
 
 def _bar(total, initial):

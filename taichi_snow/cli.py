@@ -513,17 +513,27 @@ def cmd_bake(args) -> int:
     if not scene.wind:
         raise FlagError("SCENE", f"the scene {scene.name!r} has no wind to turn")
     _check_built_size(scene)
+    try:
+        rose.reference(scene)
+    except ValueError as e:
+        raise FlagError("SCENE", str(e)) from None
     if args.rose:
         if args.speeds:
             raise FlagError("--speeds", "goes with --directions (a rose gives each wind its speed)")
         winds = rose.read(args.rose)
     else:
-        winds = rose.even(scene, args.directions, args.speeds)
+        try:
+            winds = rose.even(scene, args.directions, args.speeds)
+        except ValueError as e:
+            raise FlagError("--speeds", str(e)) from None
     if len(winds) > MAX_WINDS:
         raise FlagError("--speeds" if args.speeds else "--rose", f"{len(winds)} winds: at most {MAX_WINDS:,}")
     say = lambda m: print(m, file=sys.stderr)   # noqa: E731
-    info = driver.bake(scene, winds, args.steps, args.out, workers=args.workers, threads=args.threads,
-                       address=args.address, cover_obj=args.cover_obj, say=say)
+    try:
+        info = driver.bake(scene, winds, args.steps, args.out, workers=args.workers, threads=args.threads,
+                           address=args.address, cover_obj=args.cover_obj, say=say)
+    except driver.ThreadsError as e:
+        raise FlagError("--threads", str(e)) from None
     print(f"{scene.name}: {len(winds)} winds of {args.steps} steps in {info['wall_s']:.1f} s; expected cover "
           f"{100 * info['open_mean_depth_m']:.2f} cm on open ground, deepest {100 * info['max_depth_m']:.2f} cm "
           f"over the winds; wrote {args.out}")

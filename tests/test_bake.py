@@ -104,7 +104,15 @@ def test_more_than_one_worker_without_ray_names_the_pip_command(yard, tmp_path, 
     assert not (tmp_path / "o").exists()
 
 
+def test_two_speeds_that_are_one_run_are_refused(yard, tmp_path, capsys):
+    rc = cli.main(["bake", str(yard), "--steps", "1", "--directions", "2", "--speeds", "3,3.0004", "--out", str(tmp_path / "o")])
+    out, err = capsys.readouterr()
+    assert rc == 2 and err.startswith("taichi-snow: --speeds: 3.0,3.0004: two speeds are the same") and not out
+
+
 def test_the_roofs_loads_are_the_depth_times_the_density_on_each_buildings_top():
+    bare = Scene.from_dict({"name": "bare", "domain": {"cells": [4, 4, 4], "spacing": 2.0}, "cover": {"cell": 1.0}})
+    assert np.array_equal(roofs.owners(bare, np.ones((8, 8), bool)), np.full((8, 8), roofs.NONE))
     sc = Scene.from_dict({"name": "two", "domain": {"cells": [8, 4, 8], "spacing": 2.0},
                           "buildings": [{"box": {"min": [2, 0, 2], "max": [6, 3, 6]}},
                                         {"box": {"min": [6, 0, 2], "max": [12, 5, 8]}}],
@@ -146,22 +154,42 @@ def _bake(yard, out, *flags, **kw):
                             stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, **kw)
 
 
-def _kill_a_run(proc, timeout=300):
-    """SIGKILL the first Ray worker seen running a wind (its process title is ray::run_wind), a second
-    into its run; the pid, or None if the bake ended first."""
+def _descends_from(pid, root):
+    """Whether process `pid` is `root` or one of its descendants (Ray's workers are the bake's)."""
+    from pathlib import Path
+    while pid > 1:
+        if pid == root:
+            return True
+        try:
+            pid = int(Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()[1])
+        except (OSError, ValueError, IndexError):
+            return False
+    return False
+
+
+def _running_a_wind(pid):
+    from pathlib import Path
+    try:
+        return Path(f"/proc/{pid}/cmdline").read_bytes().startswith(b"ray::run_wind")
+    except OSError:
+        return False
+
+
+def _kill_a_run(proc, timeout=300, after_s=1.5):
+    """SIGKILL the first of the bake's Ray workers seen running a wind (its process title is
+    ray::run_wind), `after_s` into its run and while it still is; the pid, or None if the bake ended first."""
     from pathlib import Path
     seen = {}
     t0 = time.time()
     while proc.poll() is None and time.time() - t0 < timeout:
         for p in Path("/proc").glob("[0-9]*"):
-            try:
-                cmd = (p / "cmdline").read_bytes()
-            except OSError:
-                continue
-            if cmd.startswith(b"ray::run_wind"):
-                seen.setdefault(int(p.name), time.time())
-        for pid, since in seen.items():
-            if time.time() - since > 1.0:
+            pid = int(p.name)
+            if pid not in seen and _running_a_wind(pid) and _descends_from(pid, proc.pid):
+                seen[pid] = time.time()
+        for pid, since in list(seen.items()):
+            if not _running_a_wind(pid):
+                del seen[pid]
+            elif time.time() - since > after_s:
                 os.kill(pid, signal.SIGKILL)
                 return pid
         time.sleep(0.05)

@@ -18,9 +18,14 @@ import numpy as np
 
 from . import combine
 from .one_run import run_wind, scene_hash
+from .rose import reference
 
 RETRIES = 3          # Ray's retries of a task whose worker died
 SURFACE = "surface.npz"
+
+
+class ThreadsError(ValueError):
+    """--threads more than any machine of the cluster has."""
 
 
 def run_dir(out, wind) -> Path:
@@ -28,12 +33,25 @@ def run_dir(out, wind) -> Path:
 
 
 def _done(out, wind, key) -> bool:
+    """Whether the run of `wind` is in `out` under this key (the scene's hash and the steps) and this
+    exact wind (the folder's name rounds it)."""
     d = run_dir(out, wind)
     try:
         st = json.loads((d / "stats.json").read_text())
     except (OSError, ValueError):
         return False
-    return st.get("bake_key") == key and (d / "depth.npy").is_file()
+    w = st.get("wind", {})
+    return (st.get("bake_key") == key and w.get("from_deg") == wind.from_deg and w.get("speed") == wind.speed
+            and (d / "depth.npy").is_file())
+
+
+def _surface(out, key):
+    """The cover's surfaces kept in `out` for this key, or None."""
+    try:
+        f = np.load(Path(out) / SURFACE)
+    except (OSError, ValueError):
+        return None
+    return f if str(f["bake_key"]) == key else None
 
 
 def _write_atomic(path: Path, write):
@@ -49,9 +67,8 @@ def _save_run(out, wind, key, depth, stats, surface):
     d = run_dir(out, wind)
     d.mkdir(parents=True, exist_ok=True)
     _write_atomic(d / "depth.npy", lambda f: np.save(f, depth))
-    s = Path(out) / SURFACE
-    if not s.is_file():
-        _write_atomic(s, lambda f: np.savez(f, **surface))
+    if _surface(out, key) is None:
+        _write_atomic(Path(out) / SURFACE, lambda f: np.savez(f, bake_key=np.array(key), **surface))
     stats = dict(stats, bake_key=key, wind={"from_deg": wind.from_deg, "speed": wind.speed,
                                             "frequency": wind.frequency})
     _write_atomic(d / "stats.json", lambda f: f.write(json.dumps(stats, indent=1).encode()))
@@ -69,30 +86,53 @@ def _local(scene, todo, steps, threads, save, bar):
         bar.update(1)
 
 
+def _ray_threads(ray, threads, workers, local):
+    """CPUs per task: --threads, else the smallest machine's cores over the runs it may hold at once
+    (this machine's over W locally; a whole machine on a cluster). Refused when no machine has that many."""
+    nodes = [n["Resources"].get("CPU", 0) for n in ray.nodes() if n.get("Alive")]
+    biggest, smallest = int(max(nodes, default=0)), int(min(nodes, default=0))
+    if threads is None:
+        threads = max(1, smallest // workers if local else smallest)
+    if threads > biggest:
+        raise ThreadsError(f"{threads}: no machine of the Ray cluster has that many CPUs (the most: {biggest})")
+    return threads
+
+
 def _ray(scene, todo, steps, threads, workers, address, save, bar):
+    """The runs as Ray tasks, at most `workers` at once; returns the threads each ran on."""
     import ray
     started_here = not ray.is_initialized()
     if started_here:
         if address:
             ray.init(address=address, log_to_driver=False)
-        else:
-            ray.init(num_cpus=max(os.cpu_count() or 1, workers * threads), include_dashboard=False,
-                     log_to_driver=False)
-    task = ray.remote(num_cpus=threads, max_retries=RETRIES)(run_wind)
-    ref_scene = ray.put(scene)
-    pending, queue = {}, list(todo)
+        else:       # a cluster of its own, even where another one runs on this machine
+            ray.init(address="local", num_cpus=max(os.cpu_count() or 1, workers * (threads or 1)),
+                     include_dashboard=False, log_to_driver=False)
+    pending = {}
     try:
+        threads = _ray_threads(ray, threads, workers, local=not address)
+        task = ray.remote(num_cpus=threads, max_retries=RETRIES)(run_wind)
+        ref_scene = ray.put(scene)
+        queue = list(todo)
         while queue or pending:
             while queue and len(pending) < workers:
                 w = queue.pop(0)
                 pending[task.remote(ref_scene, w, steps, threads)] = w
             ready, _ = ray.wait(list(pending), num_returns=1)
             w = pending.pop(ready[0])
-            save(w, *ray.get(ready[0]))
+            try:
+                result = ray.get(ready[0])
+            except ray.exceptions.RayTaskError as e:     # the run's own error, not Ray's wrapping of it
+                raise e.cause from None
+            save(w, *result)
             bar.update(1)
+        return threads
     finally:
         for r in pending:
-            ray.cancel(r, force=True)
+            try:
+                ray.cancel(r, force=True)
+            except Exception:        # Ray may be going down too (Ctrl-C reaches its processes)
+                pass
         if started_here:
             ray.shutdown()
 
@@ -106,15 +146,15 @@ def bake(scene, winds, steps, out, workers=1, threads=None, address=None, cover_
     key = f"{h}:{steps}"
     todo = [w for w in winds if not _done(out, w, key)]
     on_ray = workers > 1 or address is not None
-    if on_ray and threads is None:
-        threads = max(1, (os.cpu_count() or 1) // workers)
     times = {}
 
     def save(wind, depth, stats, surface):
         _save_run(out, wind, key, depth, stats, surface)
         times[wind.key] = stats["wall_s"]
 
-    say(f"bake {scene.name}: {len(winds)} winds, {len(winds) - len(todo)} already done in {out}, "
+    bearing, speed = reference(scene)
+    say(f"bake {scene.name} (its own wind: from_deg {bearing!r}, speed {speed!r}): "
+        f"{len(winds)} winds, {len(winds) - len(todo)} already done in {out}, "
         f"{len(todo)} to run on {workers} worker{'s' if workers > 1 else ''}"
         + (f" (Ray{', ' + address if address else ', local'})" if on_ray else ""))
     t0 = time.perf_counter()
@@ -122,13 +162,15 @@ def bake(scene, winds, steps, out, workers=1, threads=None, address=None, cover_
         if not todo:
             pass
         elif on_ray:
-            _ray(scene, todo, steps, threads, workers, address, save, bar)
+            threads = _ray(scene, todo, steps, threads, workers, address, save, bar)
         else:
             _local(scene, todo, steps, threads, save, bar)
     wall = time.perf_counter() - t0
     depths = [np.load(run_dir(out, w) / "depth.npy") for w in winds]
-    report = combine.write(scene, winds, depths, out, np.load(out / SURFACE), cover_obj)
+    report = combine.write(scene, winds, depths, out, _surface(out, key), cover_obj)
+    bearing, speed = reference(scene)
     info = {"scene": scene.name, "scene_source": str(scene.source), "scene_hash": h, "steps": steps,
+            "scene_wind": {"from_deg": bearing, "speed": speed},
             "rose": [{"from_deg": w.from_deg, "speed": w.speed, "frequency": w.frequency, "run": w.key} for w in winds],
             "runs": {w.key: {"wall_s": json.loads((run_dir(out, w) / "stats.json").read_text())["wall_s"],
                              "this_bake": w.key in times} for w in winds},

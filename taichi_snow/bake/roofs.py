@@ -21,6 +21,8 @@ def owners(scene, open_columns):
     from ..cover.budget import columns
     from ..geometry.surfaces import buildings
     shape, cell = columns(scene.domain.size, scene.cover.cell)
+    if not scene.buildings:
+        return np.full(tuple(shape), NONE)
     X, Z = _centres(shape, cell)
     top = np.full((len(scene.buildings),) + tuple(shape), -np.inf)
     for i, (b, (_, mesh)) in enumerate(zip(scene.buildings, buildings(scene))):

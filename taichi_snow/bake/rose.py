@@ -50,9 +50,11 @@ def read(path) -> list:
     """The rows of ROSE.csv (header from_deg,speed,frequency), normalised; RoseError naming the line."""
     path = Path(path)
     try:
-        text = path.read_text()
+        text = path.read_text(encoding="utf-8-sig")       # a spreadsheet's CSV may start with a BOM
     except OSError as e:
         raise RoseError(path, None, "file", e.strerror or str(e)) from None
+    except UnicodeError as e:
+        raise RoseError(path, None, "file", f"not UTF-8 text ({e.reason})") from None
     rows = list(csv.reader(text.splitlines()))
     body = [(n, r) for n, r in enumerate(rows, 1) if any(c.strip() for c in r)]
     if not body:
@@ -115,9 +117,12 @@ def reference(scene):
 
 def even(scene, k, speeds=None) -> list:
     """K bearings evenly spaced from the scene's own wind's, at each of `speeds` (default the scene's),
-    equally weighted."""
+    equally weighted. ValueError when two are the same run (speeds that round to one folder name)."""
     bearing, speed = reference(scene)
     speeds = [speed] if not speeds else list(speeds)
+    names = [f"{float(s):.3f}" for s in speeds]
+    if len(set(names)) < len(names):
+        raise ValueError(f"{','.join(map(str, speeds))}: two speeds are the same to a thousandth")
     return [Wind((bearing + 360.0 * i / k) % 360.0, float(s), 1.0 / (k * len(speeds)))
             for i in range(k) for s in speeds]
 

@@ -13,7 +13,6 @@ import traceback
 from pathlib import Path
 
 from . import backends, data
-from .bake.rose import RoseError
 from .scene import Scene, SceneError
 
 HEADLESS_FRAMES = 480   # 20 s of snow at the seed's 24 steps/s: long enough for each scene's effect
@@ -730,7 +729,7 @@ def main(argv=None) -> int:
     try:
         check_flags(args)
         return args.func(args)
-    except (SceneError, RoseError) as e:
+    except SceneError as e:          # a scene's, or a bake's rose
         err(_one_line(e))
         return EXIT_BAD_INPUT
     except FlagError as e:

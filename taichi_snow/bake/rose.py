@@ -15,23 +15,18 @@ from pathlib import Path
 
 import numpy as np
 
+from ..scene.errors import SceneError
+
 COLUMNS = ("from_deg", "speed", "frequency")
 SAME = 1e-9          # degrees, and a relative speed: a wind this close to the scene's own is the scene unchanged
 
 
-class RoseError(ValueError):
-    """A rose that cannot be used: ``str(err) == "PATH:LINE: column: reason"``, LINE left out for the file."""
-
-    def __init__(self, path, line, column, reason):
-        self.path, self.line, self.column, self.reason = str(path), line, column, reason
-        super().__init__(str(self))
-
-    def __str__(self):
-        where = self.path if self.line is None else f"{self.path}:{self.line}"
-        return f"{where}: {self.column}: {self.reason}"
+class RoseError(SceneError):
+    """A rose that cannot be used: ``str(err) == "PATH:LINE: column: reason"`` (LINE left out for the
+    whole file), the scene's errors' form; the command line prints it as one, exit 2."""
 
     def __reduce__(self):
-        return (RoseError, (self.path, self.line, self.column, self.reason))
+        return (RoseError, (self.path, self.line, self.key, self.reason))
 
 
 @dataclass(frozen=True)

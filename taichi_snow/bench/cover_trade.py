@@ -127,10 +127,13 @@ def run_scene(name, steps=STEPS, say=print, points=None):
 
 
 def run(json_path=None, md_path=None, scenes=SCENES, steps=STEPS, say=print, points=None):
+    """Every scene's rows; the outputs are written again after each scene (a long run keeps what it has)."""
     runtime.ensure("cpu", "f32")
-    out = {"machine": machine(), "tile_m": TILE, "reference": REFERENCE.id,
-           "scenes": [run_scene(s, steps, say, points) for s in scenes]}
-    return out, write_outputs(out, markdown(out), json_path, md_path)
+    out = {"machine": machine(), "tile_m": TILE, "reference": REFERENCE.id, "scenes": []}
+    for s in scenes:
+        out["scenes"].append(run_scene(s, steps, say, points))
+        table = write_outputs(out, markdown(out), json_path, md_path)
+    return out, table
 
 
 def _f(x):

@@ -14,3 +14,9 @@ taichi-snow bench speed --json docs/results/speed.json --plot docs/results/speed
 #  the cover rows alone the same way: speed.cover_only(...))
 # The GPU code paths on Mesa's CPU Vulkan driver (lavapipe); its times say nothing about a real GPU.
 taichi-snow bench speed --quick --arch vulkan --json docs/results/speed_vulkan_lavapipe.json --md docs/results/speed_vulkan_lavapipe.md
+# The trade's cover column on the boundary-layer cover scenes (long: each 1 m reference is 5-12 min here).
+taichi-snow bench trade --cover --json docs/results/trade_cover.json --md docs/results/trade_cover.md
+# The grid air against published flows, through scenes (each tens of minutes).
+python -m taichi_snow.bench.fetch
+python -m taichi_snow.bench.layer_cube
+python -m taichi_snow.bench.snowdrift_cube --seconds 30 --count 150000

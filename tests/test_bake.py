@@ -220,3 +220,15 @@ def test_a_bake_on_ray_with_a_worker_killed_gives_the_bytes_of_one_process_and_a
     info = json.loads((tmp_path / "ray" / "bake.json").read_text())
     assert not any(r["this_bake"] for r in info["runs"].values())
     assert before == {f: (tmp_path / "ray" / f).read_bytes() for f in OUTPUTS}
+
+
+def test_without_ray_one_worker_bakes_in_this_process(yard, tmp_path):
+    """Ray blocked (None in sys.modules, as tests/test_extras.py does): --workers 1 needs none of it."""
+    code = ("import sys\nsys.modules['ray'] = None\nfrom taichi_snow.cli import main\n"
+            "sys.exit(main(sys.argv[1:]))\n")
+    r = subprocess.run([sys.executable, "-c", code, "bake", str(yard), "--steps", "5", "--directions", "2",
+                        "--out", str(tmp_path / "o")], capture_output=True, text=True, timeout=600)
+    assert r.returncode == 0, r.stderr[-3000:]
+    info = json.loads((tmp_path / "o" / "bake.json").read_text())
+    assert not info["ray"] and len(info["runs"]) == 2
+    assert np.load(tmp_path / "o" / "depth.npy").shape == (16, 16)   # 16 m over 1 m columns

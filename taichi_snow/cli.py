@@ -509,11 +509,9 @@ def cmd_bake(args) -> int:
     scene = scene_for(args)
     if scene.cover is None:
         raise FlagError("SCENE", f"the scene {scene.name!r} has no snow cover to bake (add a `cover:` section)")
-    if not scene.wind:
-        raise FlagError("SCENE", f"the scene {scene.name!r} has no wind to turn")
     _check_built_size(scene)
     try:
-        rose.reference(scene)
+        rose.reference(scene)          # the wind to turn: there is one, and it blows along the ground
     except ValueError as e:
         raise FlagError("SCENE", str(e)) from None
     if args.rose:

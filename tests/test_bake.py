@@ -92,7 +92,7 @@ def test_a_bad_rose_is_one_line_naming_the_file_and_line(text, where, yard, tmp_
     rc = cli.main(["bake", str(yard), "--steps", "1", "--rose", str(tmp_path / "rose.csv"), "--out", str(tmp_path / "o")])
     out, err = capsys.readouterr()
     assert rc == 2 and out == "" and len(err.splitlines()) == 1
-    assert err.startswith(f"{tmp_path / 'rose.csv'}"[: -len("rose.csv")] + where), err
+    assert err.startswith(f"{tmp_path}/{where}"), err
     assert not (tmp_path / "o").exists()
 
 

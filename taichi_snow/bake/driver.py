@@ -159,16 +159,13 @@ def bake(scene, winds, steps, out, workers=1, threads=None, address=None, cover_
         + (f" (Ray{', ' + address if address else ', local'})" if on_ray else ""))
     t0 = time.perf_counter()
     with _bar(len(winds), len(winds) - len(todo)) as bar:
-        if not todo:
-            pass
-        elif on_ray:
+        if todo and on_ray:
             threads = _ray(scene, todo, steps, threads, workers, address, save, bar)
-        else:
+        elif todo:
             _local(scene, todo, steps, threads, save, bar)
     wall = time.perf_counter() - t0
     depths = [np.load(run_dir(out, w) / "depth.npy") for w in winds]
     report = combine.write(scene, winds, depths, out, _surface(out, key), cover_obj)
-    bearing, speed = reference(scene)
     info = {"scene": scene.name, "scene_source": str(scene.source), "scene_hash": h, "steps": steps,
             "scene_wind": {"from_deg": bearing, "speed": speed},
             "rose": [{"from_deg": w.from_deg, "speed": w.speed, "frequency": w.frequency, "run": w.key} for w in winds],

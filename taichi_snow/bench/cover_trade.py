@@ -24,6 +24,7 @@ from .. import data, runtime
 from ..presets import BY_ID, REFERENCE, configure
 from ..scene import Scene
 from ..simulation import Simulation
+from .drift_pattern import h_over_h0
 from .timing import machine, write_outputs
 
 SCENES = ("drift", "roof_step", "storm")
@@ -46,16 +47,6 @@ def tiles(ratio, cell, tile=TILE):
     return t, cx, cz
 
 
-def footprints(scene, shape, cell):
-    """Columns (m_x, m_z) under a box building."""
-    x = (np.arange(shape[0]) + 0.5) * cell[0]
-    z = (np.arange(shape[1]) + 0.5) * cell[1]
-    on = np.zeros(shape, bool)
-    for lo, hi in scene.boxes():
-        on |= ((x[:, None] >= lo[0]) & (x[:, None] <= hi[0])) & ((z[None, :] >= lo[2]) & (z[None, :] <= hi[2]))
-    return on
-
-
 def near(scene, cx, cz):
     """Tiles whose centre is within one building height of a box (horizontally; on its roof too)."""
     out = np.zeros((len(cx), len(cz)), bool)
@@ -67,18 +58,10 @@ def near(scene, cx, cz):
     return out
 
 
-def h_over_h0(scene, depth):
-    """The map over its open-ground mean, and the cover's column size."""
-    from ..cover.budget import columns
-    depth = np.asarray(depth, np.float64)
-    shape, cell = columns(scene.domain.size, scene.cover.cell)
-    return depth / depth[~footprints(scene, shape, cell)].mean(), cell
-
-
 def map_error(scene, depth, ref_depth):
     """{footprint, near}: the RMS of the tiled h/h0 against the reference's."""
-    a, cell = h_over_h0(scene, depth)
-    b, _ = h_over_h0(scene, ref_depth)
+    a, _, cell = h_over_h0(scene, depth)
+    b, _, _ = h_over_h0(scene, ref_depth)
     ta, cx, cz = tiles(a, cell)
     tb, _, _ = tiles(b, cell)
     d = ta - tb

@@ -47,20 +47,31 @@ def zones(box, cover_shape, cell):
     return out
 
 
-def pattern(scene, depth) -> dict:
-    """Each zone's mean h/h0 round the scene's first box building, and the open ground's scatter."""
+def footprints(scene, shape, cell):
+    """Columns (m_x, m_z) whose centre is under a box building."""
+    x = (np.arange(shape[0]) + 0.5) * cell[0]
+    z = (np.arange(shape[1]) + 0.5) * cell[1]
+    on = np.zeros(shape, bool)
+    for lo, hi in scene.boxes():
+        on |= ((x[:, None] >= lo[0]) & (x[:, None] <= hi[0])) & ((z[None, :] >= lo[2]) & (z[None, :] <= hi[2]))
+    return on
+
+
+def h_over_h0(scene, depth):
+    """(h/h0, h0, the cover's column size): the map over its mean off the boxes' footprints."""
     from ..cover.budget import columns
     depth = np.asarray(depth, np.float64)
     shape, cell = columns(scene.domain.size, scene.cover.cell)
     assert depth.shape == tuple(shape), (depth.shape, shape)
+    h0 = float(depth[~footprints(scene, shape, cell)].mean())
+    return depth / h0, h0, cell
+
+
+def pattern(scene, depth) -> dict:
+    """Each zone's mean h/h0 round the scene's first box building, and the open ground's scatter."""
+    ratio, h0, cell = h_over_h0(scene, depth)
+    shape = ratio.shape
     box = [np.asarray(b, float) for b in scene.boxes()[0]]
-    base = np.zeros(shape, bool)
-    for lo, hi in scene.boxes():
-        x = (np.arange(shape[0]) + 0.5) * cell[0]
-        z = (np.arange(shape[1]) + 0.5) * cell[1]
-        base |= ((x[:, None] >= lo[0]) & (x[:, None] <= hi[0])) & ((z[None, :] >= lo[2]) & (z[None, :] <= hi[2]))
-    h0 = float(depth[~base].mean())
-    ratio = depth / h0
     out = {"h0_m": h0, "zones": {}}
     for name, m in zones(box, shape, cell).items():
         out["zones"][name] = {"mean": float(ratio[m].mean()), "min": float(ratio[m].min()),

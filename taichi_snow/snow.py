@@ -138,7 +138,7 @@ class Snow:
         s = self.air.sample(i, p0, u0, sub)               # the air it feels
         u = self.drag(u0, s, dt)                          # (2.11)
         self.air.deposit(i, s, u - u0 - ti.Vector([0.0, -GRAVITY, 0.0]) * dt)   # (2.13): the drag's impulse
-        p = self.air.displace(i, p0, sub, dt)             # the air's unresolved eddies
+        p = self.air.displace(i, p0, s, sub, dt)          # the air's unresolved eddies
         p, u = self.move(p, u, dt)                        # (2.12)
         hit = self.collide(p, s)
         ground, hit, blown, p, u = self.land(i, sub, p0, p, u, hit)

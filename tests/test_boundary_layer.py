@@ -6,12 +6,14 @@ import math
 
 import numpy as np
 import pytest
+import taichi as ti
 
 from taichi_snow import Scene, Simulation
 from taichi_snow.runtime import fill
 from taichi_snow.scene import SceneError
 from taichi_snow.physics import KAPPA, friction_velocity, log_law, wall_drag
 from taichi_snow.scene.schema import WALL_SMAGORINSKY
+from taichi_snow.grid.turbulence import NU_SAFETY
 
 LAYER = {"type": "boundary_layer", "speed": 5.0, "height": 10.0, "roughness": 0.03}
 
@@ -120,6 +122,96 @@ def test_the_wall_function_is_the_log_laws_stress_at_the_first_cell():
         both = U / (1.0 + 2 * dt * wall_drag(0.5 * hy, 0.03) * U / hy)
         assert after[4, 0, 1] == pytest.approx(both, rel=1e-6)
         assert bits[0, 4, 0] == 0 and after[0, 4, 0] == before[0, 4, 0] == U
+
+
+def _stress_by_hand(u, nu, fluid, periodic, h, dt):
+    """dt sum_b d_b(nu_t d_b u_a) at each free face of each u_a, face pair by face pair: flux only
+    between two free faces (neither on a wall nor beside a solid cell), nu_t the cell's between
+    faces along a, the mean of the edge's 4 cells across, capped at the explicit limit."""
+    n = fluid.shape
+    cap = NU_SAFETY / (dt * sum(2.0 / x ** 2 for x in h))
+
+    def cell(J):                          # the wrapped cell, or None beyond a wall
+        J = list(J)
+        for c in range(3):
+            if periodic[c]:
+                J[c] %= n[c]
+            elif not 0 <= J[c] < n[c]:
+                return None
+        return tuple(J)
+
+    def free(a, J):
+        shape = u[a].shape
+        J = list(J)
+        for c in range(3):
+            if periodic[c]:
+                J[c] %= shape[c]
+            elif not 0 <= J[c] < shape[c]:
+                return None
+        if not periodic[a] and J[a] in (0, n[a]):
+            return None
+        lo = list(J)
+        lo[a] -= 1
+        hi, lo = cell(J), cell(lo)
+        return tuple(J) if hi is not None and lo is not None and fluid[hi] and fluid[lo] else None
+
+    out = [np.zeros_like(x) for x in u]
+    for a in range(3):
+        ea = np.eye(3, dtype=int)[a]
+        for I in np.ndindex(u[a].shape):
+            if free(a, I) is None:
+                continue
+            du = 0.0
+            for b in range(3):
+                eb = np.eye(3, dtype=int)[b]
+                for step in (-1, 1):
+                    J = free(a, np.add(I, step * eb))
+                    if J is None:
+                        continue
+                    if a == b:
+                        cells = [np.add(I, -ea) if step < 0 else np.asarray(I)]
+                    else:
+                        C = np.add(I, -eb) if step < 0 else np.asarray(I)
+                        cells = [C, C - ea, C + eb, C + eb - ea]
+                    v = np.mean([nu[cell(c)] for c in cells])
+                    du += min(v, cap) * (u[a][J] - u[a][I]) / h[b] ** 2
+            out[a][I] = dt * du
+    return out
+
+
+def test_the_eddies_stress_is_the_flux_between_free_faces_by_hand():
+    """Over a random velocity and eddy viscosity, round a building and at the ground and the lid:
+    the stress the advection adds is the sum of the fluxes between free faces, by hand (f64)."""
+    rng = np.random.default_rng(5)
+    sc = Scene.from_dict({"name": "layer", "domain": {"cells": [8, 6, 6], "spacing": 4.0},
+                          "air": {"model": "grid", "turbulence": "smagorinsky"}, "snow": {"count": 0},
+                          "wind": [LAYER], "buildings": [{"box": {"min": [8, 0, 8], "max": [16, 8, 12]}}]})
+    dt = 1.0                               # the cap, 1.33 m^2/s, binds on part of nu in [0, 3)
+    with Simulation(sc) as sim:
+        f, e = sim.air.fluid, sim.air.eddies
+        u = [rng.uniform(-2, 2, x.shape) for x in f.u]
+        nu = rng.uniform(0.0, 3.0, e.shape)
+        for field, x in zip(f.u, u):
+            fill(field, x)
+        fill(e.nu, nu)
+        got = tuple(ti.field(float, x.shape) for x in f.u)
+
+        @ti.kernel
+        def stress(dt: float):
+            e.coefficients(dt)
+            for a in ti.static(range(3)):
+                for I in ti.grouped(got[a]):
+                    if f.face_free(a, I):
+                        got[a][I] = e.stress(a, I, dt)
+
+        stress(dt)
+        fluid = f.solid.to_numpy() == 0
+        assert (~fluid).sum() == 2 * 2 * 1            # the building's cells
+        u32 = [x.astype(np.float32).astype(np.float64) for x in u]
+        want = _stress_by_hand(u32, nu.astype(np.float32).astype(np.float64), fluid, sim.air.periodic, sim.air.h, dt)
+        for a in range(3):
+            assert np.abs(want[a]).max() > 0.1
+            assert np.allclose(got[a].to_numpy(), want[a], rtol=1e-4, atol=1e-5)
 
 
 @pytest.mark.parametrize("advection", ["semi-lagrangian", "maccormack"])

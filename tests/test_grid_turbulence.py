@@ -3,6 +3,7 @@ diffusivity is Smagorinsky's, it is 0 in still air, and the flakes' random walk 
 rate of that diffusivity (variance 2 K t per axis)."""
 import numpy as np
 import pytest
+import taichi as ti
 
 from taichi_snow import Scene, Simulation
 from taichi_snow.runtime import fill
@@ -70,3 +71,70 @@ def test_smagorinsky_0_compiles_the_dispersion_out():
         before = sim.snapshot()["snow_pos"]
         sim.step(12)
         assert np.array_equal(sim.snapshot()["snow_pos"][:, 2], before[:, 2])
+
+
+def _numpy_k(nu, h, periodic, p):
+    """K at points p, trilinear over the cell centres, by NumPy: clamped to the outer centres on
+    wall axes (K constant within half a cell of a wall), wrapped on periodic ones."""
+    corner, weight = [], []
+    for b in range(3):
+        n = nu.shape[b]
+        x = p[:, b] / h[b] - 0.5
+        if not periodic[b]:
+            x = np.clip(x, 0.0, n - 1.0)
+        f = np.floor(x)
+        i0 = f.astype(int)
+        i1 = i0 + 1
+        if periodic[b]:
+            i0, i1 = i0 % n, i1 % n
+        else:
+            i1 = np.minimum(i1, n - 1)
+        corner.append((i0, i1))
+        weight.append(x - f)
+    out = np.zeros(len(p))
+    for d in np.ndindex(2, 2, 2):
+        w = np.prod([weight[b] if d[b] else 1.0 - weight[b] for b in range(3)], axis=0)
+        out += w * nu[corner[0][d[0]], corner[1][d[1]], corner[2][d[2]]]
+    return out
+
+
+def test_the_random_walk_reads_k_and_its_gradient_as_brute_force():
+    """The walk's K and drift grad K, recovered from two displacements (xi = 0 and xi = sqrt 3)
+    at random points over a random nu_t, against NumPy's trilinear K and its central differences
+    (walls in y within half a cell included; the drift keeps well-mixed snow well mixed only if it
+    is the gradient of the K the noise uses)."""
+    rng = np.random.default_rng(3)
+    with Simulation(scene()) as sim:
+        air, e = sim.air, sim.air.eddies
+        h, periodic = air.h, air.periodic
+        nu = rng.uniform(0.5, 2.0, e.shape)
+        fill(e.nu, nu)
+        e.dts[None] = [1.0, 2.0]                   # dt / Sc_t = 1
+        size = np.asarray(e.shape) * np.asarray(h)
+        p = rng.uniform(0.0, 1.0, (2000, 3)) * size
+        off = np.abs(((p / h - 0.5) % 1.0) - 0.5) < 0.5 - 1e-3       # off the kinks at the centres
+        p = p[off.all(axis=1)]
+        pos = ti.Vector.field(3, float, len(p))
+        out = ti.Vector.field(3, float, (2, len(p)))
+        pos.from_numpy(p.astype(np.float32))
+
+        @ti.kernel
+        def walk():
+            for i in range(pos.shape[0]):
+                idx, frac = air.fluid.stencils(pos[i])
+                out[0, i] = e.dispersal(idx, frac, ti.Vector([0.5, 0.5, 0.5]))
+                out[1, i] = e.dispersal(idx, frac, ti.Vector([1.0, 1.0, 1.0]))
+
+        walk()
+        grad, noise = out.to_numpy()[0], out.to_numpy()[1] - out.to_numpy()[0]
+        k = (noise[:, 0] / np.sqrt(3.0)) ** 2 / 2.0
+        p64 = pos.to_numpy().astype(np.float64)
+        assert k == pytest.approx(_numpy_k(nu, h, periodic, p64), rel=2e-5)
+        eps = 1e-4 * min(h)
+        for b in range(3):
+            step = np.zeros(3)
+            step[b] = eps
+            fd = (_numpy_k(nu, h, periodic, p64 + step) - _numpy_k(nu, h, periodic, p64 - step)) / (2 * eps)
+            assert grad[:, b] == pytest.approx(fd, rel=1e-3, abs=1e-5)
+        wall = (p64[:, 1] < 0.5 * h[1]) | (p64[:, 1] > size[1] - 0.5 * h[1])
+        assert wall.sum() > 50 and np.all(grad[wall, 1] == 0.0)

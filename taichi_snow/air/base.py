@@ -17,8 +17,8 @@ For the flake (ti.funcs, called once per flake and substep from snow.Snow.flake)
     back to the air (the particle air sums it over the same pairs inside `sample` instead).
   - `solid_at(p, s) -> bool`: whether a flake that moved to p collides with a solid (a building,
     a wall, a mover), as this air sees the solids.
-  - `displace(i, p, sub, dt)`: the flake at p moved by the air's unresolved eddies (p itself
-    unless `disperses`).
+  - `displace(i, p, s, sub, dt)`: the flake at p, whose `sample` was s, moved by the air's
+    unresolved eddies (p itself unless `disperses`).
 For the cover's erosion:
   - `near_wind(p)`: the horizontal wind speed at p, over the snow's surface (a ti.func);
     `near_height`, how high over the surface it is read, m; `near_cell`, the (x, z) spacing
@@ -85,7 +85,7 @@ class AirModel:
         pass
 
     @ti.func
-    def displace(self, i, p, sub, dt):
+    def displace(self, i, p, s, sub, dt):
         return p
 
     def couple(self, snow):

@@ -122,6 +122,8 @@ class Advection:
 
     @ti.func
     def advect(self, dt):
+        if ti.static(self.eddying):
+            self.eddies.coefficients(dt)
         self.each_face(self.forward, dt)
         if ti.static(self.mac):
             self.each_face(self.corrected, dt)

@@ -258,11 +258,12 @@ class GridAir(AirModel):
         return hit
 
     @ti.func
-    def displace(self, i, p, sub, dt):
-        """The flake at p moved by its random walk in the unresolved eddies (grid/turbulence.py)."""
+    def displace(self, i, p, s, sub, dt):
+        """The flake at p, whose wind read was s, moved by its random walk in the unresolved eddies
+        (grid/turbulence.py)."""
         q = p
         if ti.static(self.disperses):
-            q = p + self.eddies.dispersal(p, uniform3(self.snow.id[i], sub, 2, self.seed), dt)
+            q = p + self.eddies.dispersal(s.idx, s.frac, uniform3(self.snow.id[i], sub, 2, self.seed))
         return q
 
     # -- the cover's side (cover/erosion.py) ------------------------------------------------------

@@ -20,7 +20,8 @@ so the run is the same on any thread count. In still or uniform air |S| = 0 and 
 
 The momentum takes the same nu_t: u_a += dt sum_b d_b(nu_t d_b u_a) (`stress`), explicit, from the
 velocity before the substep's advection and added in the advection's last pass (one pass over the
-faces less); nu_t between two faces the mean of the cells around their midpoint. It is damped at the walls by taking
+faces less); nu_t between two faces the mean of the cells around their midpoint, made once per
+substep for every pair of neighbouring faces (`coefficients`: per cell along each axis, and per edge). It is damped at the walls by taking
 no flux through them: at the ground, the roofs and the solids' faces the wall function gives the
 stress (grid/boundary_layer.py), and at a rough wall in air (y+ = y u*/nu ~ 1e4 at the first cell,
 so van Driest's damping, 1 - exp(-y+/26), is 1 there) the mixing length C_s Delta is not cut by the
@@ -69,6 +70,8 @@ SMAGORINSKY = 0.17       # C_s, Lilly's value for isotropic turbulence
 SCHMIDT = 1.0            # Sc_t: the snow mixes like momentum
 NU_SAFETY = 0.5          # the eddy viscosity's cap, as a share of the explicit step's stability limit
 UNIT_VARIANCE = math.sqrt(3.0)   # 2 U - 1 for U uniform on [0, 1) has variance 1/3
+PAIRS = ((0, 1), (0, 2), (1, 2))                        # the edges' axis pairs (along z, y, x)
+PAIR_OF = ((None, 0, 1), (0, None, 2), (1, 2, None))    # PAIR_OF[a][b]: the pair of axes a and b
 
 
 @ti.data_oriented
@@ -93,8 +96,16 @@ class Eddies:
         if self.momentum:            # the advection adds the eddies' stress (grid/advect.py)
             fluid.adv.eddies, fluid.adv.eddying = self, True
             self.stiffness = sum(2.0 / h ** 2 for h in self.h)   # the explicit limit: dt nu_t stiffness <= 1
-        # (dt, 2 dt), made once per substep before the flakes read them: fast_math may regroup a
-        # product of loop invariants differently in the fused and the profiled step (see snow.py)
+            # the viscosities between neighbouring faces (coefficients): per cell and axis, and per
+            # edge (one more layer on each wall axis of the pair: the edges on the walls)
+            grow = [0 if p else 1 for p in fluid.periodic]
+            self.edge_shapes = tuple(tuple(n + (grow[c] if c in pair else 0) for c, n in enumerate(self.shape))
+                                     for pair in PAIRS)
+            self.edge_extent = tuple(max(e[c] for e in self.edge_shapes) for c in range(3))
+            self.along = tuple(runtime.field(float, self.shape) for _ in range(3))
+            self.edge = tuple(runtime.field(float, e) for e in self.edge_shapes)
+        # (dt / Sc_t, 2 dt / Sc_t), made once per substep before the flakes read them: fast_math may
+        # regroup a product of loop invariants differently in the fused and the profiled step (see snow.py)
         self.dts = runtime.vector(2, float, ())
 
     @ti.func
@@ -112,7 +123,7 @@ class Eddies:
     def update(self, t, dt, sub, step):
         """nu_t = coef |S| on fluid cells (0 elsewhere), from the projected velocity; and dt."""
         f = self.f
-        self.dts[None] = ti.Vector([dt, 2.0 * dt])
+        self.dts[None] = ti.Vector([dt, 2.0 * dt]) * self.inv_schmidt
         ti.loop_config(serialize=self.serial)
         for I in ti.grouped(ti.ndrange(*self.shape)):
             k = 0.0
@@ -144,99 +155,119 @@ class Eddies:
             self.nu[I] = k
 
     @ti.func
-    def dispersal(self, p, U, dt):
-        """The random displacement over dt of a flake at p: grad K dt + sqrt(2 K dt) xi, with
-        K = nu_t / Sc_t trilinear over the cell centres (constant within half a cell of a wall), grad K its
-        gradient, and xi = sqrt(3) (2 U - 1)."""
-        base = ti.Vector([0, 0, 0])
-        w = ti.Vector([0.0, 0.0, 0.0])
-        slope = ti.Vector([1.0, 1.0, 1.0])    # 0 where K is held constant (within half a cell of a wall)
-        for b in ti.static(range(3)):
-            x = p[b] * ti.static(1.0 / self.h[b]) - 0.5
-            if ti.static(not self.f.periodic[b]):
-                if x < 0.0 or x > float(self.shape[b] - 1):
-                    slope[b] = 0.0
-                x = ti.min(ti.max(x, 0.0), float(self.shape[b] - 1))
-            fb = ti.floor(x)
-            base[b] = ti.cast(fb, ti.i32)
-            w[b] = x - fb
-        k = 0.0
-        grad = ti.Vector([0.0, 0.0, 0.0])
-        for d in ti.static(ti.grouped(ti.ndrange(2, 2, 2))):
-            v = self.nu[self.f.wrap_cell(base + d)] * self.inv_schmidt
-            wt = 1.0
-            for b in ti.static(range(3)):
-                wt *= w[b] if ti.static(d[b]) else 1.0 - w[b]
-            k += wt * v
-            for c in ti.static(range(3)):       # d wt / d p_c
-                g = ti.static(1.0 / self.h[c]) * (1.0 if ti.static(d[c]) else -1.0)
-                for b in ti.static(range(3)):
-                    if ti.static(b != c):
-                        g *= w[b] if ti.static(d[b]) else 1.0 - w[b]
-                grad[c] += g * v * slope[c]
+    def dispersal(self, idx, frac, U):
+        """The random displacement over the substep of a flake whose wind stencil is (idx, frac)
+        (Mac.stencils): grad K dt + sqrt(2 K dt) xi, with K = nu_t / Sc_t trilinear over the cell
+        centres (Sc_t folded into dts), grad K its gradient, and xi = sqrt(3) (2 U - 1). Along each
+        axis b the cell centres' stencil is that of the velocity components across b, which the wind
+        read has found: within half a cell of a wall both its cells are the wall's own (the ghost
+        mirrored inside), so K is constant there and its gradient 0."""
+        nu = ti.static(self.nu)
+        # along b, u[(b + 1) % 3]'s stencil: its faces sit at the cells' centres along b
+        x0, x1, wx = idx[1, 0], idx[1, 1], frac[1, 0]
+        y0, y1, wy = idx[2, 2], idx[2, 3], frac[2, 1]
+        z0, z1, wz = idx[0, 4], idx[0, 5], frac[0, 2]
+        a00, a01, a10, a11 = nu[x0, y0, z0], nu[x0, y1, z0], nu[x1, y0, z0], nu[x1, y1, z0]
+        b00, b01, b10, b11 = nu[x0, y0, z1], nu[x0, y1, z1], nu[x1, y0, z1], nu[x1, y1, z1]
+        c00, c01 = a00 + wz * (b00 - a00), a01 + wz * (b01 - a01)       # along z, at (x0|x1, y0|y1)
+        c10, c11 = a10 + wz * (b10 - a10), a11 + wz * (b11 - a11)
+        d0, d1 = c00 + wy * (c01 - c00), c10 + wy * (c11 - c10)         # then along y
+        k = d0 + wx * (d1 - d0)
+        e0 = (b00 - a00) + wy * ((b01 - a01) - (b00 - a00))             # d/dz, bilinear in x and y
+        e1 = (b10 - a10) + wy * ((b11 - a11) - (b10 - a10))
+        grad = ti.Vector([(d1 - d0) * ti.static(1.0 / self.h[0]),
+                          ((c01 - c00) + wx * ((c11 - c10) - (c01 - c00))) * ti.static(1.0 / self.h[1]),
+                          (e0 + wx * (e1 - e0)) * ti.static(1.0 / self.h[2])])
         xi = (U * 2.0 - 1.0) * UNIT_VARIANCE
         dts = self.dts[None]
         return grad * dts[0] + ti.sqrt(dts[1] * ti.max(k, 0.0)) * xi
 
     # -- the eddy viscosity in the momentum ----------------------------------------------------
     @ti.func
-    def cell_nu(self, J):
-        """nu_t at cell J: 0 beyond a wall axis, wrapped on periodic ones."""
-        out = 0.0
-        inside = True
+    def wet(self, J):
+        """(nu_t at cell J, whether J is a fluid cell): (0, False) beyond a wall axis, wrapped on
+        periodic ones."""
+        nu, wet = 0.0, True
         for b in ti.static(range(3)):
             if ti.static(not self.f.periodic[b]):
                 if J[b] < 0 or J[b] >= self.shape[b]:
-                    inside = False
-        if inside:
-            out = self.nu[self.f.wrap_cell(J)]
-        return out
+                    wet = False
+        if wet:
+            K = self.f.wrap_cell(J)
+            wet = self.f.cell_fluid(K)
+            nu = self.nu[K]
+        return nu, wet
 
     @ti.func
-    def neighbour(self, a: ti.template(), I, b: ti.template(), step: ti.template()):
-        """(u_a at face I + step e_b, nu_t between the two faces, whether flux passes): none through
-        a wall or into a face that does not move (a solid's)."""
-        f = self.f
-        J = I
-        J[b] = I[b] + step
-        ok = True
-        if ti.static(not f.periodic[b]):
-            ok = J[b] >= 0 and J[b] < f.face_shapes[a][b]
-        J = f.wrap_face(a, J)
-        if ok:
-            ok = f.face_free(a, J)
-        nu = 0.0
-        if ti.static(b == a):        # the cell between the two faces
-            C = I
-            if ti.static(step < 0):
-                C[a] = I[a] - 1
-            nu = self.cell_nu(C)
-        else:                        # the edge between them: its 4 cells
-            C = I
-            if ti.static(step > 0):
-                C[b] = I[b]
-            else:
-                C[b] = I[b] - 1
-            D = C
-            D[b] = C[b] + 1
-            for k in ti.static(range(2)):
-                E = C if ti.static(k == 0) else D
-                F = E
-                F[a] = E[a] - 1
-                nu += 0.25 * (self.cell_nu(E) + self.cell_nu(F))
-        return f.u[a][J], nu, ok
+    def coefficients(self, dt):
+        """The stress's viscosities between neighbouring faces, each capped at the explicit limit
+        and 0 where flux does not pass (into a wall's face or a solid's): `along[a][I]`, between
+        the faces of u_a on either side of cell I (nu_t there, if the cells on both sides of it are
+        fluid too); `edge[ab][K]`, between the faces of u_a (and of u_b) that meet at the edge along
+        the third axis at the lower a and b corner of cell K (the mean of its 4 cells, if all are
+        fluid). From the solids of this substep (movers included), before the advection."""
+        cap = ti.static(NU_SAFETY / self.stiffness) / dt
+        ti.loop_config(serialize=self.serial)
+        for I in ti.grouped(ti.ndrange(*self.edge_extent)):
+            inside = True
+            for b in ti.static(range(3)):
+                if ti.static(self.edge_extent[b] > self.shape[b]):
+                    inside = inside and I[b] < self.shape[b]
+            if inside:
+                nu, ok = self.wet(I)
+                for a in ti.static(range(3)):
+                    e = ti.Vector([1 if c == a else 0 for c in range(3)])
+                    _, lo = self.wet(I - e)
+                    _, hi = self.wet(I + e)
+                    self.along[a][I] = ti.min(nu, cap) if ok and lo and hi else 0.0
+            for k in ti.static(range(3)):
+                a, b = ti.static(PAIRS[k])
+                fits = True
+                for c in ti.static(range(3)):
+                    if ti.static(self.edge_shapes[k][c] < self.edge_extent[c]):
+                        fits = fits and I[c] < self.edge_shapes[k][c]
+                if fits:
+                    ea = ti.Vector([1 if c == a else 0 for c in range(3)])
+                    eb = ti.Vector([1 if c == b else 0 for c in range(3)])
+                    n0, w0 = self.wet(I)
+                    n1, w1 = self.wet(I - ea)
+                    n2, w2 = self.wet(I - eb)
+                    n3, w3 = self.wet(I - ea - eb)
+                    self.edge[k][I] = (ti.min(0.25 * ((n0 + n1) + (n2 + n3)), cap)
+                                       if w0 and w1 and w2 and w3 else 0.0)
 
     @ti.func
     def stress(self, a: ti.template(), I, dt):
         """dt sum_b d_b(nu_t d_b u_a) at free face I of u_a, from u before this substep's advection
-        (the advection adds it in its last pass: grid/advect.py)."""
+        (the advection adds it in its last pass: grid/advect.py), with the viscosities between the
+        faces that `coefficients` made at the advection's start."""
         f = self.f
         v = f.u[a][I]
-        cap = ti.static(NU_SAFETY / self.stiffness) / dt
         du = 0.0
         for b in ti.static(range(3)):
             for step in ti.static((-1, 1)):
-                w, nu, ok = self.neighbour(a, I, b, step)
-                if ok:
-                    du += ti.min(nu, cap) * (w - v) * ti.static(1.0 / self.h[b] ** 2)
+                J = I
+                J[b] = I[b] + step
+                w = f.u[a][f.wrap_face(a, J)]          # clamped in range where no flux passes
+                nu = 0.0
+                if ti.static(b == a):                  # the cell between the two faces
+                    C = I
+                    if ti.static(step < 0):
+                        C[a] = I[a] - 1
+                    nu = self.along[a][f.wrap_cell(C)]
+                else:                                  # the edge between them
+                    K = I
+                    if ti.static(step > 0):
+                        K[b] = I[b] + 1
+                    nu = self.edge[PAIR_OF[a][b]][self.edge_index(PAIR_OF[a][b], K)]
+                du += nu * (w - v) * ti.static(1.0 / self.h[b] ** 2)
         return dt * du
+
+    @ti.func
+    def edge_index(self, k: ti.template(), K):
+        """K wrapped on the periodic axes of edge field k."""
+        out = K
+        for c in ti.static(range(3)):
+            if ti.static(self.f.periodic[c]):
+                out[c] = wrap_index(K[c], self.shape[c])
+        return out

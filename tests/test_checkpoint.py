@@ -128,3 +128,26 @@ def test_checkpoint_keeps_the_scene_and_the_live_settings(tmp_path):
         got = back.snapshot()
         for k in want:
             assert np.array_equal(got[k], want[k]), k
+
+
+def test_a_checkpoint_between_two_eddy_updates_continues_bit_for_bit(tmp_path):
+    """Under a boundary-layer wind nu_t is made every EDDIES_EVERY-th substep and the flakes walk
+    every WALK_EVERY-th: a save after an odd substep carries nu_t, so the load continues the bytes."""
+    from taichi_snow.grid.turbulence import EDDIES_EVERY, WALK_EVERY
+    assert EDDIES_EVERY == WALK_EVERY == 2
+    scene = Scene.from_dict({
+        "name": "layer checkpoint", "seed": 3, "domain": {"cells": [10, 6, 8], "spacing": 4.0},
+        "air": {"model": "grid"}, "snow": {"count": 2000},
+        "wind": [{"type": "boundary_layer", "speed": 5.0, "height": 10.0, "roughness": 0.03}],
+        "buildings": [{"box": {"min": [12, 0, 12], "max": [20, 8, 20]}}]})
+    with Simulation(scene) as sim:
+        sim.step(7)
+        assert sim.substeps_taken % 2 == 1 and np.abs(sim.air.eddies.nu.to_numpy()).max() > 0
+        sim.save(tmp_path / "c.npz")
+        sim.step(5)
+        want = sim.snapshot()
+    with Simulation.load(tmp_path / "c.npz") as back:
+        back.step(5)
+        got = back.snapshot()
+    for k in want:
+        assert np.array_equal(got[k], want[k]), k

@@ -189,7 +189,7 @@ def test_bench_speed_quick_writes_its_table_json_and_plot(tmp_path):
         assert all(r["triad_gbs"] > 0 and r["x_floor"] > 0 and np.isfinite(r["achieved_gbs"]) for r in row["roofline"])
     assert "| phase | ms | floor MB |" in md.read_text()
     assert (tmp_path / "s_roofline.png").read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
-    assert [p["sides"] for p in out["pairs"]] == [["particles", "grid"], ["walls", "periodic"]]
+    assert [p["sides"] for p in out["pairs"]] == [["particles", "grid"], ["walls", "periodic"], ["target", "boundary_layer"]]
     assert all(p["ratio"] > 0 for p in out["pairs"])
 
 

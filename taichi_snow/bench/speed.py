@@ -64,23 +64,45 @@ COVER_SIZES = [("paper + cover (particle air)", (13, 8, 13), 1000, "particles"),
 
 
 # Pairs of one scene timed round-robin in one run: the grid against the particle air (target >= 4x),
-# periodic sides against walls on the grid (target <= 1.2x)
-PAIRS = [("grid against particle air", "particles", "grid", 4.0, ">="),
-         ("periodic against walls (grid)", "walls", "periodic", 1.2, "<=")]
+# periodic sides against walls on the grid (target <= 1.2x), and on the grid the boundary-layer wind
+# with its eddies, rough walls and flow-rate hold against the scene's own target wind (target <= 1.25x)
+def _models(cells, snow, side):
+    return sized(cells, snow).replace(**{"air.model": side})
+
+
+def _sides(cells, snow, side):
+    return grid_sized(cells, snow).replace(**{"domain.sides": side})
+
+
+def _winds(cells, snow, side):
+    """The building scene on the grid, with its target wind, or a boundary layer of its speed at
+    10 m over snow (z0 2e-4 m) along the same direction: the eddies (the mixing length), the rough
+    walls and the flow rate's hold on, and the flakes' random walk."""
+    sc = grid_sized(cells, snow)
+    if side == "target":
+        return sc
+    d = sc.to_dict()
+    v = np.asarray(d["wind"][0]["velocity"], float)
+    d["wind"] = [{"type": "boundary_layer", "speed": float(np.linalg.norm(v)), "height": 10.0,
+                  "roughness": 2e-4, "direction": (v / np.linalg.norm(v)).tolist()}]
+    return Scene.from_dict(d)
+
+
+PAIRS = [("grid against particle air", "particles", "grid", _models, 4.0, ">="),
+         ("periodic against walls (grid)", "walls", "periodic", _sides, 1.2, "<="),
+         ("boundary layer and eddies against the target wind (grid)", "target", "boundary_layer", _winds,
+          1.25, "<=")]
 PAIR_SIZE, PAIR_QUICK = ((64, 32, 64), 1_000_000), ((32, 8, 32), 100_000)
 
 
 def pair_rows(size, arch="cpu", warm=24, repeats=5, steps=4, say=print):
     """Per pair: each side's median ms/step, timed alternately in one process, and their ratio
-    (the first side's time over the second's: the speed-up, or the slow-down)."""
+    (">=": the first side's time over the second's, the speed-up; "<=": the second's over the
+    first's, the slow-down)."""
     cells, snow = size
     rows = []
-    for name, a, b, target, sense in PAIRS:
-        if sense == ">=":       # models
-            scenes = [sized(cells, snow).replace(**{"air.model": m}) for m in (a, b)]
-        else:                   # sides, on the grid
-            scenes = [grid_sized(cells, snow).replace(**{"domain.sides": s}) for s in (a, b)]
-        sims = [Simulation(arch=arch, scene=sc) for sc in scenes]
+    for name, a, b, build, target, sense in PAIRS:
+        sims = [Simulation(arch=arch, scene=build(cells, snow, side)) for side in (a, b)]
         ms, _ = round_robin(sims, steps, repeats, warm)
         for s in sims:
             s.close()
@@ -254,6 +276,16 @@ def cover_only(json_path=None, md_path=None, base_json=None, arch="cpu", say=pri
     return out, write_outputs(out, markdown(out), json_path, md_path)
 
 
+def pairs_only(json_path=None, md_path=None, base_json=None, quick=False, arch="cpu", say=print):
+    """The pairs alone, merged into an earlier full run's results (base_json) when given."""
+    import json
+    out = json.loads(open(base_json).read()) if base_json else {"machine": machine(), "arch": arch}
+    runtime.ensure(arch)
+    out["pairs"] = pair_rows(PAIR_QUICK if quick else PAIR_SIZE, arch, repeats=3 if quick else 5, say=say)
+    out["pairs_machine"] = f"{machine(runtime.current_arch_name())}, {load_note()}"
+    return out, write_outputs(out, markdown(out), json_path, md_path)
+
+
 def run(json_path=None, plot_path=None, md_path=None, quick=False, arch="cpu", say=print):
     sizes = [("paper", (13, 8, 13), 1000), ("32x16x32 + 100k", (32, 16, 32), 100_000)]
     warm = 24 if quick else WARM_STEPS
@@ -381,6 +413,8 @@ def markdown(out):
               "| pair | scene | first | ms/step | second | ms/step | ratio | target | hit |", "|---|---|---|---|---|---|---|---|---|"]
         L += [f"| {r['pair']} | {r['size']} | {r['sides'][0]} | {r['ms'][0]:.1f} | {r['sides'][1]} | {r['ms'][1]:.1f} | "
               f"{r['ratio']:.2f}x | {r['target']} | {'yes' if r['hit'] else 'no'} |" for r in out["pairs"]]
+        if out.get("pairs_machine"):
+            L += ["", f"Machine (the pairs): {out['pairs_machine']}."]
     if out.get("cover"):
         L += ["", "## The snow cover's share (a cover with erosion on the building scene; target at most 10 %)", "",
               f"Machine: {out.get('cover_machine', out['machine'])}. Each pair timed round-robin in one run "

@@ -263,7 +263,8 @@ class GridAir(AirModel):
         (grid/turbulence.py)."""
         q = p
         if ti.static(self.disperses):
-            q = p + self.eddies.dispersal(s.idx, s.frac, uniform3(self.snow.id[i], sub, 2, self.seed))
+            if self.eddies.walks(sub):
+                q = p + self.eddies.dispersal(s.idx, s.frac, uniform3(self.snow.id[i], sub, 2, self.seed))
         return q
 
     # -- the cover's side (cover/erosion.py) ------------------------------------------------------
@@ -472,4 +473,6 @@ class GridAir(AirModel):
             out.update({f"grid.reaction_{k}": f for k, f in self.sums.fields().items()})
         if self.exchanges:
             out.update({"grid.loading": self.loading, "grid.loading_max": self.load_max})
+        if self.eddies is not None:      # made every few substeps: the next ones read it
+            out["grid.eddies_nu"] = self.eddies.nu
         return out

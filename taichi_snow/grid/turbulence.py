@@ -70,6 +70,12 @@ SMAGORINSKY = 0.17       # C_s, Lilly's value for isotropic turbulence
 SCHMIDT = 1.0            # Sc_t: the snow mixes like momentum
 NU_SAFETY = 0.5          # the eddy viscosity's cap, as a share of the explicit step's stability limit
 UNIT_VARIANCE = math.sqrt(3.0)   # 2 U - 1 for U uniform on [0, 1) has variance 1/3
+# nu_t is made every EDDIES_EVERY-th substep (the stress reads one at most that many substeps old),
+# and the flakes take their random step every WALK_EVERY-th, over that many substeps' time (the walk
+# split from the rest of the flake's substep: its step sqrt(2 K WALK_EVERY dt) stays under 0.6 of a
+# cell at the viscosity's cap). Each halves its share of what the eddies cost (docs/performance.md).
+EDDIES_EVERY = 2
+WALK_EVERY = 2
 PAIRS = ((0, 1), (0, 2), (1, 2))                        # the edges' axis pairs (along z, y, x)
 PAIR_OF = ((None, 0, 1), (0, None, 2), (1, 2, None))    # PAIR_OF[a][b]: the pair of axes a and b
 
@@ -121,43 +127,56 @@ class Eddies:
 
     @ti.func
     def update(self, t, dt, sub, step):
-        """nu_t = coef |S| on fluid cells (0 elsewhere), from the projected velocity; and dt."""
-        f = self.f
-        self.dts[None] = ti.Vector([dt, 2.0 * dt]) * self.inv_schmidt
+        """nu_t = l^2 |S| on fluid cells (0 elsewhere), from the projected velocity, every
+        EDDIES_EVERY-th substep; and the walk's time step, WALK_EVERY substeps, over Sc_t."""
+        self.dts[None] = ti.Vector([dt, 2.0 * dt]) * ti.static(WALK_EVERY * self.inv_schmidt)
         ti.loop_config(serialize=self.serial)
-        for I in ti.grouped(ti.ndrange(*self.shape)):
-            k = 0.0
-            if f.cell_fluid(I):
-                G = ti.Matrix.zero(float, 3, 3)            # G[a, b] = d u_a / d x_b
-                for a in ti.static(range(3)):
-                    for b in ti.static(range(3)):
-                        if ti.static(a == b):
-                            J = I
-                            J[a] = I[a] + 1
-                            if ti.static(f.periodic[a]):
-                                J[a] = wrap_index(J[a], self.shape[a])
-                            G[a, b] = (f.u[a][J] - f.u[a][I]) * ti.static(1.0 / self.h[a])
-                        else:
-                            lo, hi = I, I
-                            lo[b] = I[b] - 1
-                            hi[b] = I[b] + 1
-                            span = 2.0
-                            if ti.static(not f.periodic[b]):   # one-sided at a wall
-                                span = float(ti.min(hi[b], self.shape[b] - 1) - ti.max(lo[b], 0))
-                            if span > 0:
-                                G[a, b] = (self.centre(a, hi) - self.centre(a, lo)) / (span * self.h[b])
-                S = 0.5 * (G + G.transpose())
-                k = ti.sqrt(2.0 * (S * S).sum())
-                if ti.static(self.mixing):
-                    k *= self.l2[I]
-                else:
-                    k *= self.coef
-            self.nu[I] = k
+        for I in ti.grouped(ti.ndrange(*self.shape)):       # (the test inside: a loop under an if is serial)
+            if sub % EDDIES_EVERY == 0:
+                self.nu[I] = self.strain(I)
+
+    @ti.func
+    def walks(self, sub) -> bool:
+        """Whether the flakes take their random step in substep `sub` (every WALK_EVERY-th)."""
+        return sub % WALK_EVERY == 0
+
+    @ti.func
+    def strain(self, I):
+        """l^2 |S| at cell I (0 in a solid), |S| = sqrt(2 S_ij S_ij), S from central differences of
+        the cell-centred velocity (one-sided at a wall)."""
+        f = self.f
+        k = 0.0
+        if f.cell_fluid(I):
+            G = ti.Matrix.zero(float, 3, 3)            # G[a, b] = d u_a / d x_b
+            for a in ti.static(range(3)):
+                for b in ti.static(range(3)):
+                    if ti.static(a == b):
+                        J = I
+                        J[a] = I[a] + 1
+                        if ti.static(f.periodic[a]):
+                            J[a] = wrap_index(J[a], self.shape[a])
+                        G[a, b] = (f.u[a][J] - f.u[a][I]) * ti.static(1.0 / self.h[a])
+                    else:
+                        lo, hi = I, I
+                        lo[b] = I[b] - 1
+                        hi[b] = I[b] + 1
+                        span = 2.0
+                        if ti.static(not f.periodic[b]):   # one-sided at a wall
+                            span = float(ti.min(hi[b], self.shape[b] - 1) - ti.max(lo[b], 0))
+                        if span > 0:
+                            G[a, b] = (self.centre(a, hi) - self.centre(a, lo)) / (span * self.h[b])
+            S = 0.5 * (G + G.transpose())
+            k = ti.sqrt(2.0 * (S * S).sum())
+            if ti.static(self.mixing):
+                k *= self.l2[I]
+            else:
+                k *= self.coef
+        return k
 
     @ti.func
     def dispersal(self, idx, frac, U):
-        """The random displacement over the substep of a flake whose wind stencil is (idx, frac)
-        (Mac.stencils): grad K dt + sqrt(2 K dt) xi, with K = nu_t / Sc_t trilinear over the cell
+        """The random displacement over the walk's time step (dts) of a flake whose wind stencil is
+        (idx, frac) (Mac.stencils): grad K dt + sqrt(2 K dt) xi, with K = nu_t / Sc_t trilinear over the cell
         centres (Sc_t folded into dts), grad K its gradient, and xi = sqrt(3) (2 U - 1). Along each
         axis b the cell centres' stencil is that of the velocity components across b, which the wind
         read has found: within half a cell of a wall both its cells are the wall's own (the ghost

@@ -179,11 +179,13 @@ def _stress_by_hand(u, nu, fluid, periodic, h, dt):
     return out
 
 
-def test_the_eddies_stress_is_the_flux_between_free_faces_by_hand():
-    """Over a random velocity and eddy viscosity, round a building and at the ground and the lid:
-    the stress the advection adds is the sum of the fluxes between free faces, by hand (f64)."""
+@pytest.mark.parametrize("sides", ["periodic", "open"])
+def test_the_eddies_stress_is_the_flux_between_free_faces_by_hand(sides):
+    """Over a random velocity and eddy viscosity, round a building, at the ground and the lid, and at
+    periodic seams or open sides: the stress the advection adds is the sum of the fluxes between free
+    faces, by hand (f64)."""
     rng = np.random.default_rng(5)
-    sc = Scene.from_dict({"name": "layer", "domain": {"cells": [8, 6, 6], "spacing": 4.0},
+    sc = Scene.from_dict({"name": "layer", "domain": {"cells": [8, 6, 6], "spacing": 4.0, "sides": sides},
                           "air": {"model": "grid", "turbulence": "smagorinsky"}, "snow": {"count": 0},
                           "wind": [LAYER], "buildings": [{"box": {"min": [8, 0, 8], "max": [16, 8, 12]}}]})
     dt = 1.0                               # the cap, 1.33 m^2/s, binds on part of nu in [0, 3)

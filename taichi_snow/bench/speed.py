@@ -279,7 +279,8 @@ def cover_only(json_path=None, md_path=None, base_json=None, arch="cpu", say=pri
 def pairs_only(json_path=None, md_path=None, base_json=None, quick=False, arch="cpu", say=print):
     """The pairs alone, merged into an earlier full run's results (base_json) when given."""
     import json
-    out = json.loads(open(base_json).read()) if base_json else {"machine": machine(), "arch": arch}
+    from pathlib import Path
+    out = json.loads(Path(base_json).read_text()) if base_json else {"machine": machine(), "arch": arch}
     runtime.ensure(arch)
     out["pairs"] = pair_rows(PAIR_QUICK if quick else PAIR_SIZE, arch, repeats=3 if quick else 5, say=say)
     out["pairs_machine"] = f"{machine(runtime.current_arch_name())}, {load_note()}"

@@ -71,9 +71,11 @@ SCHMIDT = 1.0            # Sc_t: the snow mixes like momentum
 NU_SAFETY = 0.5          # the eddy viscosity's cap, as a share of the explicit step's stability limit
 UNIT_VARIANCE = math.sqrt(3.0)   # 2 U - 1 for U uniform on [0, 1) has variance 1/3
 # nu_t is made every EDDIES_EVERY-th substep (the stress reads one at most that many substeps old),
-# and the flakes take their random step every WALK_EVERY-th, over that many substeps' time (the walk
-# split from the rest of the flake's substep: its step sqrt(2 K WALK_EVERY dt) stays under 0.6 of a
-# cell at the viscosity's cap). Each halves its share of what the eddies cost (docs/performance.md).
+# and the flakes take their random step every WALK_EVERY-th, over that many substeps' time (Euler-
+# Maruyama on a coarser step, split from the rest of the flake's substep: the same variance over the
+# two substeps, each step sqrt(WALK_EVERY) times as long; at the momentum's cap on nu_t its rms is 0.58
+# of a cubic cell). Equal and in phase, so each walk reads a fresh nu_t. Each halves its share of
+# what the eddies cost the step (docs/performance.md).
 EDDIES_EVERY = 2
 WALK_EVERY = 2
 PAIRS = ((0, 1), (0, 2), (1, 2))                        # the edges' axis pairs (along z, y, x)
@@ -110,8 +112,9 @@ class Eddies:
             self.edge_extent = tuple(max(e[c] for e in self.edge_shapes) for c in range(3))
             self.along = tuple(runtime.field(float, self.shape) for _ in range(3))
             self.edge = tuple(runtime.field(float, e) for e in self.edge_shapes)
-        # (dt / Sc_t, 2 dt / Sc_t), made once per substep before the flakes read them: fast_math may
-        # regroup a product of loop invariants differently in the fused and the profiled step (see snow.py)
+        # the walk's (dt / Sc_t, 2 dt / Sc_t), dt its time step (WALK_EVERY substeps), made once per substep
+        # before the flakes read them: fast_math may regroup a product of loop invariants differently in
+        # the fused and the profiled step (see snow.py)
         self.dts = runtime.vector(2, float, ())
 
     @ti.func
@@ -278,13 +281,13 @@ class Eddies:
                     K = I
                     if ti.static(step > 0):
                         K[b] = I[b] + 1
-                    nu = self.edge[PAIR_OF[a][b]][self.edge_index(PAIR_OF[a][b], K)]
+                    nu = self.edge[PAIR_OF[a][b]][self.edge_index(K)]
                 du += nu * (w - v) * ti.static(1.0 / self.h[b] ** 2)
         return dt * du
 
     @ti.func
-    def edge_index(self, k: ti.template(), K):
-        """K wrapped on the periodic axes of edge field k."""
+    def edge_index(self, K):
+        """An edge's index K wrapped on the periodic axes."""
         out = K
         for c in ti.static(range(3)):
             if ti.static(self.f.periodic[c]):

@@ -18,7 +18,9 @@ width), averaged over the second half of the run:
 Published: X_R = 1.61 H, x_F = 1.04 H (Re = 40 000, a fully developed channel flow).
 """
 import argparse
+import json
 import time
+from pathlib import Path
 
 import numpy as np
 
@@ -32,7 +34,7 @@ ROUGHNESS = 1e-4                 # m
 PUBLISHED = {"X_R": 1.61, "x_F": 1.04}
 CITATION = "Martinuzzi & Tropea 1993, J. Fluids Eng. 115:85-92 (Re = 40 000, channel 2 H high)"
 SECONDS = 60.0                   # H/U simulated; the second half averaged
-RESOLUTIONS = (4, 8)             # cells per H (16: 688k cells, ~30 min here)
+RESOLUTIONS = (4, 8)             # cells per H (16: 688k cells, 80 min on the 2-core EPYC)
 
 
 CHANNEL_LIMIT = 0.28             # Nikuradse: 0.14 of the half-height of the channel that the free-slip lid mirrors (2 H)
@@ -86,11 +88,12 @@ def markdown(out) -> str:
     lines = [f"The surface-mounted cube in the boundary-layer wind ({out['machine']}; "
              "`python -m taichi_snow.bench.layer_cube`): periodic, the wall function and the eddies on, "
              f"MacCormack, {out['rows'][0]['seconds']:.0f} H/U, the second half averaged.", "",
-             "| cells per H | eddies | cells | X_R / H | published | x_F / H (horseshoe) | published | reverse flow in front | wall s |",
-             "|---|---|---|---|---|---|---|---|---|"]
+             "| cells per H | eddies | cells | X_R / H | published | x_F / H (horseshoe) | published | reverse flow in front | wall s | run |",
+             "|---|---|---|---|---|---|---|---|---|---|"]
     for r in out["rows"]:
         lines.append(f"| {r['n_per_h']} | {r.get('turbulence', 'smagorinsky')} | {' x '.join(map(str, r['cells']))} | {r['X_R']:.2f} | {PUBLISHED['X_R']} | "
-                     f"{r['x_F']:.2f} | {PUBLISHED['x_F']} | {'yes' if r['reverse_in_front'] else 'no'} | {r['wall_s']:.0f} |")
+                     f"{r['x_F']:.2f} | {PUBLISHED['x_F']} | {'yes' if r['reverse_in_front'] else 'no'} | {r['wall_s']:.0f} | "
+                     f"{r.get('run', out['machine'])} |")
     lines += ["", f"Published: {CITATION}."]
     return "\n".join(lines) + "\n"
 
@@ -103,12 +106,20 @@ def main(argv=None):
                    help="the eddies (repeatable; default both)")
     p.add_argument("--json", default="docs/results/layer_cube.json")
     p.add_argument("--md", default="docs/results/layer_cube.md")
+    p.add_argument("--keep", metavar="OLD.json", help="keep the rows of earlier results that this run does not redo")
+    p.add_argument("--label", default="", help="said beside this run's rows (e.g. the commit)")
     a = p.parse_args(argv)
     from .. import runtime
     runtime.ensure("cpu")
-    out = {"machine": machine(), "rows": [run_one(n, a.seconds, turbulence=t) for n in (a.n or RESOLUTIONS)
-                                          for t in (a.turbulence or ("mixing_length", "smagorinsky"))],
-           "published": PUBLISHED, "citation": CITATION}
+    rows = [dict(run_one(n, a.seconds, turbulence=t), run=f"{machine()}, {a.label}" if a.label else machine())
+            for n in (a.n or RESOLUTIONS) for t in (a.turbulence or ("mixing_length", "smagorinsky"))]
+    if a.keep:                       # the earlier results' other rows, as they were run
+        new = {(r["n_per_h"], r["turbulence"]) for r in rows}
+        old = json.loads(Path(a.keep).read_text())
+        rows = [dict(r, run=r.get("run", old["machine"])) for r in old["rows"]
+                if (r["n_per_h"], r.get("turbulence", "smagorinsky")) not in new] + rows
+        rows.sort(key=lambda r: (r["n_per_h"], r.get("turbulence", "smagorinsky") != "mixing_length"))
+    out = {"machine": machine(), "rows": rows, "published": PUBLISHED, "citation": CITATION}
     print(write_outputs(out, markdown(out), a.json, a.md))
     return 0
 

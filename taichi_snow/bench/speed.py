@@ -93,15 +93,18 @@ PAIRS = [("grid against particle air", "particles", "grid", _models, 4.0, ">="),
          ("boundary layer and eddies against the target wind (grid)", "target", "boundary_layer", _winds,
           1.25, "<=")]
 PAIR_SIZE, PAIR_QUICK = ((64, 32, 64), 1_000_000), ((32, 8, 32), 100_000)
+PAIR_REPEATS = 11               # the pairs' repeats (3 with --quick): the shared host's noise is ~10 % a repeat
 
 
-def pair_rows(size, arch="cpu", warm=24, repeats=5, steps=4, say=print):
-    """Per pair: each side's median ms/step, timed alternately in one process, and their ratio
-    (">=": the first side's time over the second's, the speed-up; "<=": the second's over the
-    first's, the slow-down)."""
+def pair_rows(size, arch="cpu", warm=24, repeats=5, steps=4, say=print, names=None):
+    """Per pair (those of `names`, or all): each side's median ms/step, timed alternately in one
+    process, and their ratio (">=": the first side's time over the second's, the speed-up; "<=": the
+    second's over the first's, the slow-down)."""
     cells, snow = size
     rows = []
     for name, a, b, build, target, sense in PAIRS:
+        if names is not None and name not in names:
+            continue
         sims = [Simulation(arch=arch, scene=build(cells, snow, side)) for side in (a, b)]
         ms, _ = round_robin(sims, steps, repeats, warm)
         for s in sims:
@@ -276,14 +279,18 @@ def cover_only(json_path=None, md_path=None, base_json=None, arch="cpu", say=pri
     return out, write_outputs(out, markdown(out), json_path, md_path)
 
 
-def pairs_only(json_path=None, md_path=None, base_json=None, quick=False, arch="cpu", say=print):
-    """The pairs alone, merged into an earlier full run's results (base_json) when given."""
+def pairs_only(json_path=None, md_path=None, base_json=None, quick=False, arch="cpu", say=print, names=None):
+    """The pairs alone (those of `names`, or all), each row with its machine, put in place of an earlier
+    run's rows of the same names (base_json) when given; the other rows stay as that run measured them."""
     import json
     from pathlib import Path
     out = json.loads(Path(base_json).read_text()) if base_json else {"machine": machine(), "arch": arch}
     runtime.ensure(arch)
-    out["pairs"] = pair_rows(PAIR_QUICK if quick else PAIR_SIZE, arch, repeats=3 if quick else 5, say=say)
-    out["pairs_machine"] = f"{machine(runtime.current_arch_name())}, {load_note()}"
+    rows = pair_rows(PAIR_QUICK if quick else PAIR_SIZE, arch, repeats=3 if quick else PAIR_REPEATS, say=say, names=names)
+    note = f"{machine(runtime.current_arch_name())}, {load_note()}"
+    kept = {r["pair"]: r for r in out.get("pairs", [])}
+    kept.update({r["pair"]: dict(r, machine=note) for r in rows})
+    out["pairs"] = [kept[p[0]] for p in PAIRS if p[0] in kept]
     return out, write_outputs(out, markdown(out), json_path, md_path)
 
 
@@ -370,7 +377,7 @@ def run(json_path=None, plot_path=None, md_path=None, quick=False, arch="cpu", s
     grid = grid_rows(gsizes, arch, warm=min(warm, GRID_WARM_STEPS), say=say)
     cover = cover_rows(COVER_SIZES[:1] if quick else COVER_SIZES, arch, say=say)
     pairs = pair_rows(PAIR_QUICK if quick else PAIR_SIZE, arch, warm=min(warm, GRID_WARM_STEPS),
-                      repeats=3 if quick else 5, say=say)
+                      repeats=3 if quick else PAIR_REPEATS, say=say)
     out = {"machine": machine(sim.arch), "arch": sim.arch, "warm_steps": warm, "launch": launch, "sizes": rows, "scaling": scaling,
            "bytes_per_flake_rss": bytes_per_flake, "peers": peers, "brute_force": brute, "render": render,
            "grid_sizes": grid, "grid_machine": f"{machine(sim.arch)}, {load_note()}",
@@ -410,12 +417,13 @@ def markdown(out):
     if out.get("grid_sizes"):
         L += grid_markdown(out)
     if out.get("pairs"):
-        L += ["", "## Pairs: one scene two ways, timed round-robin in one run (median of 5 repeats of 4 steps)", "",
+        L += ["", "## Pairs: one scene two ways, timed round-robin in one run (the median of the repeats, 4 steps each: "
+              "5 before the boundary layer's pair, 11 since)", "",
               "| pair | scene | first | ms/step | second | ms/step | ratio | target | hit |", "|---|---|---|---|---|---|---|---|---|"]
         L += [f"| {r['pair']} | {r['size']} | {r['sides'][0]} | {r['ms'][0]:.1f} | {r['sides'][1]} | {r['ms'][1]:.1f} | "
               f"{r['ratio']:.2f}x | {r['target']} | {'yes' if r['hit'] else 'no'} |" for r in out["pairs"]]
-        if out.get("pairs_machine"):
-            L += ["", f"Machine (the pairs): {out['pairs_machine']}."]
+        machines = [f"- {r['pair']}: measured on {r['machine']}." for r in out["pairs"] if r.get("machine")]
+        L += [""] + machines if machines else []
     if out.get("cover"):
         L += ["", "## The snow cover's share (a cover with erosion on the building scene; target at most 10 %)", "",
               f"Machine: {out.get('cover_machine', out['machine'])}. Each pair timed round-robin in one run "

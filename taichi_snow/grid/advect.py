@@ -122,8 +122,8 @@ class Advection:
 
     @ti.func
     def advect(self, dt):
-        if ti.static(self.eddying):
-            self.eddies.coefficients(dt)
+        if ti.static(self.eddying and self.f.moving_solids):    # (static solids: made with nu_t)
+            self.eddies.coefficients(-1)
         self.each_face(self.forward, dt)
         if ti.static(self.mac):
             self.each_face(self.corrected, dt)

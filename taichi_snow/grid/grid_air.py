@@ -473,6 +473,6 @@ class GridAir(AirModel):
             out.update({f"grid.reaction_{k}": f for k, f in self.sums.fields().items()})
         if self.exchanges:
             out.update({"grid.loading": self.loading, "grid.loading_max": self.load_max})
-        if self.eddies is not None:      # made every few substeps: the next ones read it
-            out["grid.eddies_nu"] = self.eddies.nu
+        if self.eddies is not None:      # made every few substeps: the next ones read them
+            out.update({f"grid.eddies_{k}": f for k, f in self.eddies.fields().items()})
         return out

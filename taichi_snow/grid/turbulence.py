@@ -20,8 +20,8 @@ so the run is the same on any thread count. In still or uniform air |S| = 0 and 
 
 The momentum takes the same nu_t: u_a += dt sum_b d_b(nu_t d_b u_a) (`stress`), explicit, from the
 velocity before the substep's advection and added in the advection's last pass (one pass over the
-faces less); nu_t between two faces the mean of the cells around their midpoint, made once per
-substep for every pair of neighbouring faces (`coefficients`: per cell along each axis, and per edge). It is damped at the walls by taking
+faces less); nu_t between two faces the mean of the cells around their midpoint, made with nu_t for
+every pair of neighbouring faces (`coefficients`: per cell along each axis, and per edge). It is damped at the walls by taking
 no flux through them: at the ground, the roofs and the solids' faces the wall function gives the
 stress (grid/boundary_layer.py), and at a rough wall in air (y+ = y u*/nu ~ 1e4 at the first cell,
 so van Driest's damping, 1 - exp(-y+/26), is 1 there) the mixing length C_s Delta is not cut by the
@@ -79,6 +79,10 @@ UNIT_VARIANCE = math.sqrt(3.0)   # 2 U - 1 for U uniform on [0, 1) has variance 
 EDDIES_EVERY = 2
 WALK_EVERY = 2
 PAIRS = ((0, 1), (0, 2), (1, 2))                        # the edges' axis pairs (along z, y, x)
+UP = ((1, 0, 0), (0, 1, 0), (0, 0, 1))                 # static offsets: +e_a, -e_a, and an edge's
+DOWN = ((-1, 0, 0), (0, -1, 0), (0, 0, -1))            # four cells' from its upper one (K, K - e_a,
+CORNERS = tuple(((0, 0, 0), DOWN[a], DOWN[b], tuple(DOWN[a][c] + DOWN[b][c] for c in range(3)))
+                for a, b in PAIRS)                     # K - e_b, K - e_a - e_b)
 PAIR_OF = ((None, 0, 1), (0, None, 2), (1, 2, None))    # PAIR_OF[a][b]: the pair of axes a and b
 
 
@@ -117,6 +121,14 @@ class Eddies:
         # the fused and the profiled step (see snow.py)
         self.dts = runtime.vector(2, float, ())
 
+    def fields(self) -> dict:
+        """What a later substep reads of what the last update made (the checkpoint's)."""
+        out = {"nu": self.nu}
+        if self.momentum:
+            out.update({f"along{a}": f for a, f in enumerate(self.along)})
+            out.update({f"edge{k}": f for k, f in enumerate(self.edge)})
+        return out
+
     @ti.func
     def centre(self, a: ti.template(), J):
         """u_a at the centre of cell J (clamped on wall axes, wrapped on periodic ones)."""
@@ -137,6 +149,8 @@ class Eddies:
         for I in ti.grouped(ti.ndrange(*self.shape)):       # (the test inside: a loop under an if is serial)
             if sub % EDDIES_EVERY == 0:
                 self.nu[I] = self.strain(I)
+        if ti.static(self.momentum and not self.f.moving_solids):
+            self.coefficients(sub)
 
     @ti.func
     def walks(self, sub) -> bool:
@@ -206,65 +220,69 @@ class Eddies:
 
     # -- the eddy viscosity in the momentum ----------------------------------------------------
     @ti.func
-    def wet(self, J):
-        """(nu_t at cell J, whether J is a fluid cell): (0, False) beyond a wall axis, wrapped on
-        periodic ones."""
-        nu, wet = 0.0, True
-        for b in ti.static(range(3)):
-            if ti.static(not self.f.periodic[b]):
-                if J[b] < 0 or J[b] >= self.shape[b]:
-                    wet = False
+    def wet(self, I, d: ti.template(), axes: ti.template()):
+        """(nu_t at cell I + d, whether it is a fluid cell), d a static offset; the axes of `axes`
+        (those of d and any that I itself may leave) tested: (0, False) beyond a wall axis, wrapped
+        on periodic ones."""
+        J = I
+        wet = True
+        for b in ti.static(axes):
+            J[b] = I[b] + d[b]
+            if ti.static(self.f.periodic[b]):
+                J[b] = wrap_index(J[b], self.shape[b])
+            else:
+                wet = wet and J[b] >= 0 and J[b] < self.shape[b]
+                J[b] = ti.min(ti.max(J[b], 0), self.shape[b] - 1)
+        nu = 0.0
         if wet:
-            K = self.f.wrap_cell(J)
-            wet = self.f.cell_fluid(K)
-            nu = self.nu[K]
+            wet = self.f.cell_fluid(J)
+            nu = self.nu[J]
         return nu, wet
 
     @ti.func
-    def coefficients(self, dt):
-        """The stress's viscosities between neighbouring faces, each capped at the explicit limit
-        and 0 where flux does not pass (into a wall's face or a solid's): `along[a][I]`, between
-        the faces of u_a on either side of cell I (nu_t there, if the cells on both sides of it are
-        fluid too); `edge[ab][K]`, between the faces of u_a (and of u_b) that meet at the edge along
-        the third axis at the lower a and b corner of cell K (the mean of its 4 cells, if all are
-        fluid). From the solids of this substep (movers included), before the advection."""
-        cap = ti.static(NU_SAFETY / self.stiffness) / dt
+    def coefficients(self, sub):
+        """The stress's viscosities between neighbouring faces, 0 where flux does not pass (into a
+        wall's face or a solid's): `along[a][I]`, between the faces of u_a on either side of cell I
+        (nu_t there, if the cells on both sides of it are fluid too); `edge[ab][K]`, between the
+        faces of u_a (and of u_b) that meet at the edge along the third axis at the lower a and b
+        corner of cell K (the mean of its 4 cells, if all are fluid). Made with nu_t (every
+        EDDIES_EVERY-th substep) where the solids stand still, and every substep, before the
+        advection, where movers' cells come and go (`sub` < 0)."""
         ti.loop_config(serialize=self.serial)
         for I in ti.grouped(ti.ndrange(*self.edge_extent)):
-            inside = True
-            for b in ti.static(range(3)):
-                if ti.static(self.edge_extent[b] > self.shape[b]):
-                    inside = inside and I[b] < self.shape[b]
-            if inside:
-                nu, ok = self.wet(I)
-                for a in ti.static(range(3)):
-                    e = ti.Vector([1 if c == a else 0 for c in range(3)])
-                    _, lo = self.wet(I - e)
-                    _, hi = self.wet(I + e)
-                    self.along[a][I] = ti.min(nu, cap) if ok and lo and hi else 0.0
-            for k in ti.static(range(3)):
-                a, b = ti.static(PAIRS[k])
-                fits = True
-                for c in ti.static(range(3)):
-                    if ti.static(self.edge_shapes[k][c] < self.edge_extent[c]):
-                        fits = fits and I[c] < self.edge_shapes[k][c]
-                if fits:
-                    ea = ti.Vector([1 if c == a else 0 for c in range(3)])
-                    eb = ti.Vector([1 if c == b else 0 for c in range(3)])
-                    n0, w0 = self.wet(I)
-                    n1, w1 = self.wet(I - ea)
-                    n2, w2 = self.wet(I - eb)
-                    n3, w3 = self.wet(I - ea - eb)
-                    self.edge[k][I] = (ti.min(0.25 * ((n0 + n1) + (n2 + n3)), cap)
-                                       if w0 and w1 and w2 and w3 else 0.0)
+            if sub < 0 or sub % EDDIES_EVERY == 0:
+                inside = True
+                for b in ti.static(range(3)):
+                    if ti.static(self.edge_extent[b] > self.shape[b]):
+                        inside = inside and I[b] < self.shape[b]
+                if inside:
+                    nu, ok = self.wet(I, ti.static((0, 0, 0)), ti.static(()))
+                    for a in ti.static(range(3)):
+                        _, lo = self.wet(I, ti.static(DOWN[a]), ti.static((a,)))
+                        _, hi = self.wet(I, ti.static(UP[a]), ti.static((a,)))
+                        self.along[a][I] = nu if ok and lo and hi else 0.0
+                for k in ti.static(range(3)):
+                    a, b = ti.static(PAIRS[k])
+                    fits = True
+                    for c in ti.static(range(3)):
+                        if ti.static(self.edge_shapes[k][c] < self.edge_extent[c]):
+                            fits = fits and I[c] < self.edge_shapes[k][c]
+                    if fits:
+                        c0, c1, c2, c3 = ti.static(CORNERS[k])
+                        n0, w0 = self.wet(I, c0, ti.static(PAIRS[k]))
+                        n1, w1 = self.wet(I, c1, ti.static(PAIRS[k]))
+                        n2, w2 = self.wet(I, c2, ti.static(PAIRS[k]))
+                        n3, w3 = self.wet(I, c3, ti.static(PAIRS[k]))
+                        self.edge[k][I] = 0.25 * ((n0 + n1) + (n2 + n3)) if w0 and w1 and w2 and w3 else 0.0
 
     @ti.func
     def stress(self, a: ti.template(), I, dt):
         """dt sum_b d_b(nu_t d_b u_a) at free face I of u_a, from u before this substep's advection
         (the advection adds it in its last pass: grid/advect.py), with the viscosities between the
-        faces that `coefficients` made at the advection's start."""
+        faces that `coefficients` made, capped at the explicit limit."""
         f = self.f
         v = f.u[a][I]
+        cap = ti.static(NU_SAFETY / self.stiffness) / dt
         du = 0.0
         for b in ti.static(range(3)):
             for step in ti.static((-1, 1)):
@@ -282,7 +300,7 @@ class Eddies:
                     if ti.static(step > 0):
                         K[b] = I[b] + 1
                     nu = self.edge[PAIR_OF[a][b]][self.edge_index(K)]
-                du += nu * (w - v) * ti.static(1.0 / self.h[b] ** 2)
+                du += ti.min(nu, cap) * (w - v) * ti.static(1.0 / self.h[b] ** 2)
         return dt * du
 
     @ti.func

@@ -131,24 +131,21 @@ def _stress_by_hand(u, nu, fluid, periodic, h, dt):
     n = fluid.shape
     cap = NU_SAFETY / (dt * sum(2.0 / x ** 2 for x in h))
 
-    def cell(J):                          # the wrapped cell, or None beyond a wall
-        J = list(J)
-        for c in range(3):
-            if periodic[c]:
-                J[c] %= n[c]
-            elif not 0 <= J[c] < n[c]:
-                return None
-        return tuple(J)
-
-    def free(a, J):
-        shape = u[a].shape
+    def wrapped(J, shape):                # J wrapped into shape, or None beyond a wall
         J = list(J)
         for c in range(3):
             if periodic[c]:
                 J[c] %= shape[c]
             elif not 0 <= J[c] < shape[c]:
                 return None
-        if not periodic[a] and J[a] in (0, n[a]):
+        return tuple(J)
+
+    def cell(J):
+        return wrapped(J, n)
+
+    def free(a, J):
+        J = wrapped(J, u[a].shape)
+        if J is None or (not periodic[a] and J[a] in (0, n[a])):
             return None
         lo = list(J)
         lo[a] -= 1

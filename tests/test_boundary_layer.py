@@ -197,7 +197,7 @@ def test_the_eddies_stress_is_the_flux_between_free_faces_by_hand(sides):
 
         @ti.kernel
         def stress(dt: float):
-            e.coefficients(-1)               # now, whatever the substep
+            e.coefficients(True)             # now, whatever the substep
             for a in ti.static(range(3)):
                 for I in ti.grouped(got[a]):
                     if f.face_free(a, I):

@@ -123,7 +123,7 @@ class Advection:
     @ti.func
     def advect(self, dt):
         if ti.static(self.eddying and self.f.moving_solids):    # (static solids: made with nu_t)
-            self.eddies.coefficients(-1)
+            self.eddies.coefficients(True)
         self.each_face(self.forward, dt)
         if ti.static(self.mac):
             self.each_face(self.corrected, dt)

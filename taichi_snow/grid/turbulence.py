@@ -79,11 +79,13 @@ UNIT_VARIANCE = math.sqrt(3.0)   # 2 U - 1 for U uniform on [0, 1) has variance 
 EDDIES_EVERY = 2
 WALK_EVERY = 2
 PAIRS = ((0, 1), (0, 2), (1, 2))                        # the edges' axis pairs (along z, y, x)
-UP = ((1, 0, 0), (0, 1, 0), (0, 0, 1))                 # static offsets: +e_a, -e_a, and an edge's
-DOWN = ((-1, 0, 0), (0, -1, 0), (0, 0, -1))            # four cells' from its upper one (K, K - e_a,
+PAIR_OF = tuple(tuple(PAIRS.index((min(a, b), max(a, b))) if a != b else None for b in range(3))
+                for a in range(3))                      # PAIR_OF[a][b]: the pair of axes a and b
+# static offsets: +e_a, -e_a, and an edge's four cells from its upper one (K, K - e_a, K - e_b, K - e_a - e_b)
+UP = ((1, 0, 0), (0, 1, 0), (0, 0, 1))
+DOWN = ((-1, 0, 0), (0, -1, 0), (0, 0, -1))
 CORNERS = tuple(((0, 0, 0), DOWN[a], DOWN[b], tuple(DOWN[a][c] + DOWN[b][c] for c in range(3)))
-                for a, b in PAIRS)                     # K - e_b, K - e_a - e_b)
-PAIR_OF = ((None, 0, 1), (0, None, 2), (1, 2, None))    # PAIR_OF[a][b]: the pair of axes a and b
+                for a, b in PAIRS)
 
 
 @ti.data_oriented
@@ -146,11 +148,12 @@ class Eddies:
         EDDIES_EVERY-th substep; and the walk's time step, WALK_EVERY substeps, over Sc_t."""
         self.dts[None] = ti.Vector([dt, 2.0 * dt]) * ti.static(WALK_EVERY * self.inv_schmidt)
         ti.loop_config(serialize=self.serial)
+        fresh = sub % EDDIES_EVERY == 0
         for I in ti.grouped(ti.ndrange(*self.shape)):       # (the test inside: a loop under an if is serial)
-            if sub % EDDIES_EVERY == 0:
+            if fresh:
                 self.nu[I] = self.strain(I)
         if ti.static(self.momentum and not self.f.moving_solids):
-            self.coefficients(sub)
+            self.coefficients(fresh)
 
     @ti.func
     def walks(self, sub) -> bool:
@@ -240,17 +243,17 @@ class Eddies:
         return nu, wet
 
     @ti.func
-    def coefficients(self, sub):
+    def coefficients(self, fresh):
         """The stress's viscosities between neighbouring faces, 0 where flux does not pass (into a
         wall's face or a solid's): `along[a][I]`, between the faces of u_a on either side of cell I
         (nu_t there, if the cells on both sides of it are fluid too); `edge[ab][K]`, between the
         faces of u_a (and of u_b) that meet at the edge along the third axis at the lower a and b
-        corner of cell K (the mean of its 4 cells, if all are fluid). Made with nu_t (every
-        EDDIES_EVERY-th substep) where the solids stand still, and every substep, before the
-        advection, where movers' cells come and go (`sub` < 0)."""
+        corner of cell K (the mean of its 4 cells, if all are fluid). Where `fresh`: with nu_t
+        (every EDDIES_EVERY-th substep) where the solids stand still, and every substep, before the
+        advection, where movers' cells come and go."""
         ti.loop_config(serialize=self.serial)
         for I in ti.grouped(ti.ndrange(*self.edge_extent)):
-            if sub < 0 or sub % EDDIES_EVERY == 0:
+            if fresh:
                 inside = True
                 for b in ti.static(range(3)):
                     if ti.static(self.edge_extent[b] > self.shape[b]):
